@@ -1,0 +1,1 @@
+"""Sub-commands of the ``gameplay`` CLI, one module each."""

@@ -1,0 +1,272 @@
+"""The PettingZoo AEC adapter of the CVDN game (rules in :mod:`gameplay.state`).
+
+``env(**config)`` is the public constructor (standard wrappers applied), ``raw_env`` the bare one.
+With no arguments it gives a ready game in general game-play mode on procedural houses::
+
+    from gameplay.env import env
+    e = env(games="procedural:20", mode="regular")
+    e.reset(seed=0)
+    for agent in e.agent_iter():
+        obs, reward, term, trunc, info = e.last()
+        ...
+
+Observations are ``Dict`` spaces: a numeric ``"observation"`` (the navigator's and questioner's 36
+per-view features; the guide's look-ahead steps as numbers) beside ``Text`` keys. Only the navigator,
+the one discrete actor, gets ``obs["action_mask"]``. At the end ``infos[agent]["record"]`` holds the
+:class:`~gameplay.record.EpisodeRecord`.
+"""
+
+from __future__ import annotations
+
+import string
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import AECEnv
+from pettingzoo.utils import wrappers
+
+from gameplay.render import render_ansi, render_rgb
+from gameplay.state import AGENTS, GameConfig, GameState, IllegalActionError
+from scenarios.sets import GameSet, load_game_set
+
+__all__ = ["env", "raw_env", "IllegalActionError", "TerminateIllegal", "DEFAULT_GAMES"]
+
+DEFAULT_GAMES = "procedural:20"
+CHARSET = frozenset(string.printable)
+_BIG = np.float32(1e6)
+
+
+def env(illegal_reward: float | None = None, **config: Any) -> AECEnv:
+    """The game with PettingZoo's standard wrappers (bounds and order checks).
+
+    With ``illegal_reward`` set, an illegal navigator action ends the episode with that reward for the
+    team (PettingZoo's usual penalty) instead of raising :class:`IllegalActionError`.
+    """
+    e: AECEnv = raw_env(**config)
+    if illegal_reward is not None:
+        e = TerminateIllegal(e, illegal_reward)
+    e = wrappers.AssertOutOfBoundsWrapper(e)
+    e = wrappers.OrderEnforcingWrapper(e)
+    return e
+
+
+class raw_env(AECEnv):
+    """The CVDN game as a PettingZoo AEC environment.
+
+    Args:
+        games: a :class:`~scenarios.sets.GameSet` or a game-set spec (``procedural:N[:SEED]``,
+            ``cvdn[:SCANS]``, ``ndh:FILE``, ``r2r:FILE``).
+        data_dir: the data directory for real houses.
+        features: a FeatureStore for the per-view features (default: semantic features from object tags).
+        render_mode: ``"ansi"`` or ``"rgb_array"``.
+        **rules: fields of :class:`~gameplay.state.GameConfig` (mode, action_space, lookahead, ...).
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "name": "cvdn_gameplay_v0", "is_parallelizable": False}
+
+    def __init__(
+        self,
+        games: GameSet | str = DEFAULT_GAMES,
+        data_dir: str | None = None,
+        features: Any = None,
+        render_mode: str | None = None,
+        **rules: Any,
+    ):
+        super().__init__()
+        unknown = set(rules) - {f.name for f in fields(GameConfig)}
+        if unknown:
+            raise TypeError(f"unknown game option(s) {sorted(unknown)}; valid: {sorted(GameConfig.field_names())}")
+        self.games = load_game_set(games, data_dir) if isinstance(games, str) else games
+        if not len(self.games):
+            raise ValueError(f"game set {self.games.spec!r} has no games")
+        rules.setdefault("max_degree", max(1, self.games.max_degree))
+        self.config = GameConfig(**rules)
+        if features is None:
+            from scenarios.features import SemanticFeatures
+
+            features = SemanticFeatures(self.games.scenes)
+        self.features = features
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, not {render_mode!r}")
+        self.render_mode = render_mode
+        self.possible_agents = list(AGENTS)
+        self._obs_spaces = self._make_observation_spaces()
+        self._act_spaces = {
+            "navigator": spaces.Discrete(self.config.n_actions),
+            "questioner": spaces.Text(self.config.max_utterance, min_length=0, charset=CHARSET),
+            "guide": spaces.Text(self.config.max_utterance, min_length=0, charset=CHARSET),
+        }
+        self._rng = np.random.default_rng()
+        self._seed: int | None = None
+        self.state: GameState | None = None
+        self._cache: dict[tuple, tuple[np.ndarray, str]] = {}
+
+    # ------------------------------------------------------------------ spaces
+    def _make_observation_spaces(self) -> dict[str, spaces.Dict]:
+        cfg, dim = self.config, int(self.features.dim)
+        text = lambda n: spaces.Text(n, min_length=0, charset=CHARSET)  # noqa: E731
+        dialog_len = cfg.max_turns * (2 * cfg.max_utterance + 8)
+        seen = {
+            "observation": spaces.Box(-_BIG, _BIG, (36, dim), np.float32),
+            "candidates": spaces.Box(-_BIG, _BIG, (cfg.max_degree, 4), np.float32),
+            "state": spaces.Box(-_BIG, _BIG, (4,), np.float32),
+            "target": text(256),
+            "dialog": text(dialog_len),
+            "tags": text(8192),
+        }
+        nav = dict(seen, action_mask=spaces.Box(0, 1, (cfg.n_actions,), np.int8))
+        guide = {
+            "observation": spaces.Box(-_BIG, _BIG, (cfg.lookahead, 5), np.float32),
+            "target": text(256),
+            "dialog": text(dialog_len),
+            "question": text(cfg.max_utterance),
+            "path": text(32768),
+        }
+        return {"navigator": spaces.Dict(nav), "questioner": spaces.Dict(seen), "guide": spaces.Dict(guide)}
+
+    def observation_space(self, agent: str) -> spaces.Dict:
+        return self._obs_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._act_spaces[agent]
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        """Start an episode. The game is ``options["game"]`` (an index or a game id) or drawn with ``seed``."""
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self._seed = seed
+        game = self._pick_game((options or {}).get("game"))
+        scene = self.games.scene(game)
+        self.state = GameState(scene, game, self.config, self.features)
+        self.agents = list(self.possible_agents)
+        self.rewards = dict.fromkeys(self.agents, 0.0)
+        self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
+        self.terminations = dict.fromkeys(self.agents, False)
+        self.truncations = dict.fromkeys(self.agents, False)
+        self.infos = {a: {} for a in self.agents}
+        self.agent_selection = self.state.current
+        self._update_info()
+
+    def _pick_game(self, which: Any):
+        games = self.games.games
+        if which is None:
+            return games[int(self._rng.integers(len(games)))]
+        if isinstance(which, (int, np.integer)):
+            if not 0 <= which < len(games):
+                raise IndexError(f"options['game'] = {which} is out of range: the set has {len(games)} games")
+            return games[int(which)]
+        for g in games:
+            if g.game_id == which:
+                return g
+        raise KeyError(f"options['game'] = {which!r}: no such game id in {self.games.spec!r}")
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if self.terminations[agent] or self.truncations[agent]:
+            self._was_dead_step(action)
+            return
+        st = self.state
+        self._cumulative_rewards[agent] = 0.0
+        reward = st.apply(action)
+        for a in self.agents:
+            self.rewards[a] = reward
+        if st.done:
+            rec = st.record(self._seed)
+            for a in self.agents:
+                self.terminations[a] = st.terminated
+                self.truncations[a] = st.truncated
+                self.infos[a] = {"record": rec}
+        else:
+            self.agent_selection = st.current
+            self._update_info()
+        self._accumulate_rewards()
+
+    def _update_info(self) -> None:
+        st = self.state
+        if st.current == "navigator":
+            self.infos["navigator"] = {"oracle_action": st.oracle_action()}
+
+    # ------------------------------------------------------------------ observations
+    def observe(self, agent: str) -> dict:
+        st = self.state
+        if agent == "guide":
+            return self._guide_obs(st)
+        key = (st.game.scan, st.pos, st.heading, st.elevation)
+        cached = self._cache.get(key)
+        if cached is None:
+            cached = (st.relative_candidates(), st.tags_by_direction())
+            if len(self._cache) > 50_000:
+                self._cache.clear()
+            self._cache[key] = cached
+        obs = {
+            "observation": self.features.views(st.game.scan, st.viewpoint),
+            "candidates": cached[0],
+            "state": np.array([st.steps, st.turns, st.heading, st.elevation], dtype=np.float32),
+            "target": st.game.target,
+            "dialog": st.dialog_text,
+            "tags": cached[1],
+        }
+        if agent == "navigator":
+            obs["action_mask"] = st.action_mask()
+        return obs
+
+    def _guide_obs(self, st: GameState) -> dict:
+        steps = st.lookahead_steps()
+        num = np.zeros((self.config.lookahead, 5), dtype=np.float32)
+        for k, s in enumerate(steps):
+            dz = {"up": 1.0, "down": -1.0}.get(s["stairs"], 0.0)
+            num[k] = (s["rel_heading"], dz, s["distance"], float(s["in_goal"]), 1.0)
+        return {
+            "observation": num,
+            "target": st.game.target,
+            "dialog": st.dialog_text,
+            "question": st.question,
+            "path": st.guide_path_text(),
+        }
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> str | np.ndarray | None:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi' or 'rgb_array'")
+            return None
+        if self.state is None:
+            raise RuntimeError("render() before reset()")
+        return render_ansi(self.state) if self.render_mode == "ansi" else render_rgb(self.state)
+
+    def close(self) -> None:
+        self._cache.clear()
+
+
+class TerminateIllegal(wrappers.BaseWrapper):
+    """PettingZoo's illegal-move penalty for the navigator: an action outside ``obs["action_mask"]``
+    ends the episode (all agents terminated) with ``illegal_reward`` for the team. Text actors have no
+    mask (they cannot act illegally except by malformed text, which still raises)."""
+
+    def __init__(self, env: AECEnv, illegal_reward: float):
+        super().__init__(env)
+        self._illegal = float(illegal_reward)
+
+    def step(self, action: Any) -> None:
+        base = self.env.unwrapped
+        agent = base.agent_selection
+        live = not (base.terminations[agent] or base.truncations[agent])
+        if live and agent == "navigator":
+            mask = base.state.action_mask()
+            legal = isinstance(action, (int, np.integer)) and 0 <= action < len(mask) and mask[action]
+            if not legal:
+                st = base.state
+                st._end(terminated=True)
+                rec = st.record(base._seed)
+                for a in base.agents:
+                    base.terminations[a] = True
+                    base.rewards[a] = self._illegal
+                    base.infos[a] = {"record": rec, "illegal_action": action}
+                base._cumulative_rewards[agent] = 0.0
+                base._accumulate_rewards()
+                return
+        self.env.step(action)

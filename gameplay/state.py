@@ -1,0 +1,422 @@
+"""The rules of the CVDN game, as a plain state class (no PettingZoo here; :mod:`gameplay.env` adapts it).
+
+One episode is one game: a Navigator moves over the house's navigation graph toward the goal region
+that contains the target object; when it asks (general game-play) or every ``ask_every`` navigation
+steps (regular game-play, as RMM), the Questioner phrases a question and the Guide answers from the
+next ``lookahead`` steps of the shortest path. Turn order is conditional::
+
+    navigator --ASK--> questioner --question--> guide --answer--> navigator
+    navigator --move/turn--> navigator (or questioner, when regular mode's schedule says so)
+    navigator --STOP--> episode over (termination)
+
+A *turn* is one question exchange plus the navigation that follows it. The episode is truncated when
+the navigator has taken ``max_steps`` navigation actions, or when a question would start turn
+``max_turns + 1``. At most one exchange happens per navigation step (ASK is masked right after one).
+
+Rewards are shared by the team: the reduction of shortest-path distance to the closest goal
+viewpoint at each move, ``success_bonus`` on stopping within ``success_radius`` metres of it, and
+``-question_cost`` for each question.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gameplay.record import EpisodeRecord, Utterance, gameplay_metrics
+from scenarios.graph import wrap_angle
+from scenarios.scene import Game, Scene
+
+__all__ = [
+    "AGENTS",
+    "GameConfig",
+    "GameState",
+    "IllegalActionError",
+    "VIEWPOINT",
+    "TURN",
+    "STOP",
+    "ASK",
+    "TURN_ACTIONS",
+]
+
+AGENTS = ("navigator", "questioner", "guide")
+VIEWPOINT, TURN = "viewpoint", "turn"
+REGULAR, GENERAL = "regular", "general"
+
+#: Viewpoint selection: action 0 = STOP, 1 = ASK, 2 + k = move to the k-th candidate.
+STOP, ASK = 0, 1
+#: Turn-based: the low-level actions of the VLN simulators, then ASK.
+TURN_ACTIONS = ("left", "right", "up", "down", "forward", "stop", "ask")
+T_LEFT, T_RIGHT, T_UP, T_DOWN, T_FORWARD, T_STOP, T_ASK = range(7)
+TURN_STEP = math.pi / 6  # 30 degrees per left/right/up/down
+FORWARD_CONE = math.pi / 6 + 1e-6  # a neighbour is "in view" for forward within 30 degrees of the centre
+
+PHASE_NAV, PHASE_QUESTION, PHASE_ANSWER, PHASE_DONE = "navigator", "questioner", "guide", "done"
+
+
+class IllegalActionError(ValueError):
+    """An action the rules do not allow; the message names the agent and the action."""
+
+
+@dataclass(frozen=True)
+class GameConfig:
+    """Episode rules. ``mode`` is ``"regular"`` (RMM: the env asks every ``ask_every`` navigation steps,
+    ASK masked for the navigator) or ``"general"`` (VISITRON: the navigator decides, through ASK)."""
+
+    mode: str = GENERAL
+    action_space: str = VIEWPOINT
+    lookahead: int = 5
+    ask_every: int = 4
+    max_turns: int = 20
+    max_steps: int = 40
+    question_cost: float = 0.0
+    success_bonus: float = 3.0
+    success_radius: float = 3.0
+    max_degree: int = 13
+    max_utterance: int = 512
+
+    def __post_init__(self) -> None:
+        if self.mode not in (REGULAR, GENERAL):
+            raise ValueError(f"GameConfig.mode must be 'regular' or 'general', not {self.mode!r}")
+        if self.action_space not in (VIEWPOINT, TURN):
+            raise ValueError(f"GameConfig.action_space must be 'viewpoint' or 'turn', not {self.action_space!r}")
+        for name in ("lookahead", "ask_every", "max_turns", "max_steps", "max_degree"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"GameConfig.{name} must be >= 1, not {getattr(self, name)}")
+
+    @property
+    def n_actions(self) -> int:
+        return 2 + self.max_degree if self.action_space == VIEWPOINT else len(TURN_ACTIONS)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(cls.__dataclass_fields__)
+
+
+def turn_word(rel_heading: float) -> str:
+    """Name a relative heading (radians, + = clockwise = right): straight, slightly left, left, around..."""
+    d = math.degrees(wrap_angle(rel_heading))
+    a = abs(d)
+    side = "right" if d > 0 else "left"
+    if a < 30:
+        return "straight"
+    if a < 60:
+        return f"slightly {side}"
+    if a < 135:
+        return side
+    return "around"
+
+
+@dataclass
+class _HouseCache:
+    """Per-scene arrays shared by all episodes in that house (candidates per viewpoint)."""
+
+    adj: list[np.ndarray]
+    feats: dict[int, np.ndarray] = field(default_factory=dict)
+
+
+class GameState:
+    """The state and rules of one episode. Create it, ``reset(game, seed)``, then ``apply(action)``
+    for whichever agent ``current`` names, until ``done``."""
+
+    def __init__(self, scene: Scene, game: Game, config: GameConfig, features: Any = None):
+        self.scene = scene
+        self.graph = scene.graph
+        self.game = game
+        self.config = config
+        self.features = features
+        g = self.graph
+        self.goal_idx = np.array([g.idx(v) for v in game.end_panos], dtype=np.int64)
+        if len(self.goal_idx) == 0:
+            raise ValueError(f"game {game.game_id}: no goal viewpoints")
+        d = g.dist[:, self.goal_idx]  # (N, G)
+        self.goal_dist = d.min(axis=1)  # (N,) metres to the closest goal viewpoint
+        self.goal_near = self.goal_idx[d.argmin(axis=1)]  # (N,) that viewpoint
+        self.in_goal = np.zeros(len(g), dtype=bool)
+        self.in_goal[self.goal_idx] = True
+        self.start = g.idx(game.start)
+        if not np.isfinite(self.goal_dist[self.start]):
+            raise ValueError(f"game {game.game_id}: the goal region is unreachable from start {game.start}")
+        self.reset()
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self) -> None:
+        self.pos = self.start
+        self.heading = float(self.game.start_heading)
+        self.elevation = 0.0
+        self.trajectory: list[int] = [self.start]
+        self.steps = 0  # navigation actions taken (moves; in turn-based mode every low-level action)
+        self.turns = 0  # question exchanges started
+        self.transcript: list[Utterance] = []
+        self.ask_steps: list[int] = []
+        self.asked_at_step = -1
+        self.question = ""
+        self.dialog_text = ""
+        self.terminated = False
+        self.truncated = False
+        self.last_reward = 0.0
+        self.total_reward = 0.0
+        self.phase = PHASE_NAV
+        self._maybe_auto_ask()
+
+    @property
+    def current(self) -> str:
+        """The agent whose move it is ("navigator", "questioner" or "guide"); ``"done"`` at the end."""
+        return self.phase
+
+    @property
+    def done(self) -> bool:
+        return self.phase == PHASE_DONE
+
+    @property
+    def viewpoint(self) -> str:
+        return self.graph.ids[self.pos]
+
+    # ------------------------------------------------------------------ legality
+    def candidates(self) -> np.ndarray:
+        """Neighbour indices of the current viewpoint (the order of the viewpoint-selection actions)."""
+        return self.graph.adj[self.pos]
+
+    def can_ask(self) -> bool:
+        return self.config.mode == GENERAL and self.asked_at_step != self.steps
+
+    def action_mask(self) -> np.ndarray:
+        """int8 mask over the navigator's actions."""
+        cfg = self.config
+        mask = np.zeros(cfg.n_actions, dtype=np.int8)
+        if cfg.action_space == VIEWPOINT:
+            mask[STOP] = 1
+            mask[ASK] = self.can_ask()
+            mask[2 : 2 + len(self.candidates())] = 1
+        else:
+            mask[[T_LEFT, T_RIGHT, T_STOP]] = 1
+            mask[T_UP] = self.elevation < TURN_STEP - 1e-6
+            mask[T_DOWN] = self.elevation > -TURN_STEP + 1e-6
+            mask[T_FORWARD] = self.forward_target() >= 0
+            mask[T_ASK] = self.can_ask()
+        return mask
+
+    def forward_target(self) -> int:
+        """Turn-based FORWARD: the neighbour nearest the view centre within the forward cone, or -1."""
+        cand = self.candidates()
+        if len(cand) == 0:
+            return -1
+        rel = np.abs(wrap_angle(self.graph.heading[self.pos, cand] - self.heading))
+        k = int(np.argmin(rel))
+        return int(cand[k]) if rel[k] <= FORWARD_CONE else -1
+
+    def oracle_action(self) -> int:
+        """The navigator action that follows the shortest path to the closest goal viewpoint."""
+        g, cfg = self.graph, self.config
+        if self.in_goal[self.pos] or self.goal_dist[self.pos] < 1e-9:
+            return STOP if cfg.action_space == VIEWPOINT else T_STOP
+        nxt = int(g.next_hop[self.pos, self.goal_near[self.pos]])
+        if cfg.action_space == VIEWPOINT:
+            return 2 + int(np.flatnonzero(self.candidates() == nxt)[0])
+        want = float(g.heading[self.pos, nxt])
+        rel = float(wrap_angle(want - self.heading))
+        if self.forward_target() == nxt:
+            return T_FORWARD
+        if abs(self.elevation) > 1e-6 and abs(rel) <= FORWARD_CONE:
+            return T_DOWN if self.elevation > 0 else T_UP
+        return T_RIGHT if rel > 0 else T_LEFT
+
+    # ------------------------------------------------------------------ transitions
+    def apply(self, action: Any) -> float:
+        """Apply the current agent's action; returns the team reward of this step."""
+        if self.done:
+            raise IllegalActionError("the episode is over: reset() before acting")
+        agent = self.phase
+        if agent == PHASE_NAV:
+            reward = self._navigate(action)
+        elif agent == PHASE_QUESTION:
+            self.question = self._utterance(agent, action)
+            self.transcript.append(Utterance(self.steps, "questioner", self.question))
+            self.phase = PHASE_ANSWER
+            reward = 0.0
+        else:
+            answer = self._utterance(agent, action)
+            self.transcript.append(Utterance(self.steps, "guide", answer))
+            self.dialog_text += f"Q: {self.question}\nA: {answer}\n"
+            self.question = ""
+            self.phase = PHASE_NAV
+            reward = 0.0
+        self.last_reward = reward
+        self.total_reward += reward
+        return reward
+
+    def _utterance(self, agent: str, action: Any) -> str:
+        if not isinstance(action, str):
+            raise IllegalActionError(f"{agent}: expected a text action (str), got {type(action).__name__} {action!r}")
+        if len(action) > self.config.max_utterance:
+            raise IllegalActionError(
+                f"{agent}: utterance of {len(action)} characters exceeds max_utterance={self.config.max_utterance}"
+            )
+        bad = {c for c in action if c not in _PRINTABLE}
+        if bad:
+            raise IllegalActionError(f"{agent}: utterance contains non-printable characters {sorted(bad)!r}: {action!r}")
+        return action
+
+    def _navigate(self, action: Any) -> float:
+        cfg = self.config
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise IllegalActionError(f"navigator: expected an integer action, got {action!r}") from None
+        if not (0 <= a < cfg.n_actions) or not self.action_mask()[a]:
+            raise IllegalActionError(f"navigator: action {action!r} ({self.action_name(a)}) is not legal here")
+        stop, ask = (STOP, ASK) if cfg.action_space == VIEWPOINT else (T_STOP, T_ASK)
+        if a == stop:
+            bonus = cfg.success_bonus if self.goal_dist[self.pos] < cfg.success_radius else 0.0
+            self._end(terminated=True)
+            return bonus
+        if a == ask:
+            return self._start_exchange()
+        before = self.goal_dist[self.pos]
+        if cfg.action_space == VIEWPOINT:
+            nxt = int(self.candidates()[a - 2])
+            self.heading = float(self.graph.heading[self.pos, nxt])
+            self.elevation = 0.0
+            self._move(nxt)
+        elif a == T_FORWARD:
+            self._move(self.forward_target())
+        elif a in (T_LEFT, T_RIGHT):
+            self.heading = float(wrap_angle(self.heading + (TURN_STEP if a == T_RIGHT else -TURN_STEP)))
+        else:
+            self.elevation += TURN_STEP if a == T_UP else -TURN_STEP
+        self.steps += 1
+        reward = float(before - self.goal_dist[self.pos])
+        if self.steps >= cfg.max_steps:
+            self._end(truncated=True)
+        else:
+            self._maybe_auto_ask()
+        return reward
+
+    def _move(self, nxt: int) -> None:
+        self.pos = nxt
+        self.trajectory.append(nxt)
+
+    def _maybe_auto_ask(self) -> None:
+        """Regular game-play: the env starts an exchange every ``ask_every`` steps, including step 0."""
+        if self.config.mode == REGULAR and self.steps % self.config.ask_every == 0 and self.asked_at_step != self.steps:
+            self._start_exchange()
+
+    def _start_exchange(self) -> float:
+        if self.turns >= self.config.max_turns:
+            self._end(truncated=True)
+            return 0.0
+        self.turns += 1
+        self.asked_at_step = self.steps
+        self.ask_steps.append(self.steps)
+        self.phase = PHASE_QUESTION
+        return -self.config.question_cost
+
+    def _end(self, terminated: bool = False, truncated: bool = False) -> None:
+        self.terminated, self.truncated = terminated, truncated
+        self.phase = PHASE_DONE
+
+    # ------------------------------------------------------------------ what agents see
+    def relative_candidates(self) -> np.ndarray:
+        """(max_degree, 4) float32: relative heading, relative elevation, distance (m), valid flag."""
+        g = self.graph
+        out = np.zeros((self.config.max_degree, 4), dtype=np.float32)
+        cand = self.candidates()
+        n = len(cand)
+        out[:n, 0] = wrap_angle(g.heading[self.pos, cand] - self.heading)
+        out[:n, 1] = g.elevation[self.pos, cand] - self.elevation
+        out[:n, 2] = g.dist[self.pos, cand]
+        out[:n, 3] = 1.0
+        return out
+
+    def tags_by_direction(self) -> str:
+        """What the navigator sees, as text: object tags grouped by direction relative to its heading."""
+        views = self.scene.view_tags[self.pos]
+        groups: dict[str, set[str]] = {}
+        for h in range(12):
+            rel = wrap_angle(h * TURN_STEP - self.heading)
+            word = turn_word(rel)
+            word = "ahead" if word == "straight" else ("behind" if word == "around" else word)
+            for e in range(3):
+                groups.setdefault(word, set()).update(views[12 * e + h])
+        parts = [f"{w}: {', '.join(sorted(groups[w]))}" for w in _DIRECTION_ORDER if groups.get(w)]
+        return "; ".join(parts)
+
+    def lookahead_steps(self) -> list[dict]:
+        """The next ``lookahead`` steps of the shortest path to the closest goal viewpoint, as the guide
+        sees them: viewpoint, turn from the previous heading, elevation change, distance, room, objects
+        visible there, and whether it lies in the goal region."""
+        g, scene = self.graph, self.scene
+        goal = int(self.goal_near[self.pos])
+        path = g.shortest_path_idx(self.pos, goal)[: self.config.lookahead + 1]
+        steps, heading = [], self.heading
+        for a, b in zip(path[:-1], path[1:]):
+            h = float(g.heading[a, b])
+            dz = float(g.positions[b, 2] - g.positions[a, 2])
+            vid = g.ids[b]
+            steps.append(
+                {
+                    "viewpoint": vid,
+                    "turn": turn_word(h - heading),
+                    "rel_heading": round(float(wrap_angle(h - heading)), 4),
+                    "stairs": "up" if dz > 1.0 else ("down" if dz < -1.0 else ""),
+                    "distance": round(float(g.dist[a, b]), 3),
+                    "room": scene.room_name(vid),
+                    "objects": list(scene.room_objects(vid)),
+                    "in_goal": bool(self.in_goal[b]),
+                }
+            )
+            heading = h
+        return steps
+
+    def guide_path_text(self) -> str:
+        """The guide's look-ahead as JSON (a Text observation; see :meth:`lookahead_steps`)."""
+        return json.dumps(
+            {
+                "here": {
+                    "room": self.scene.room_name(self.viewpoint),
+                    "in_goal": bool(self.in_goal[self.pos]),
+                    "distance_to_goal": round(float(self.goal_dist[self.pos]), 3),
+                },
+                "steps": self.lookahead_steps(),
+            },
+            separators=(",", ":"),
+        )
+
+    def action_name(self, a: int) -> str:
+        if self.config.action_space == TURN:
+            return TURN_ACTIONS[a] if 0 <= a < len(TURN_ACTIONS) else f"unknown action {a}"
+        if a == STOP:
+            return "STOP"
+        if a == ASK:
+            return "ASK"
+        cand = self.candidates()
+        return f"move to {self.graph.ids[cand[a - 2]]}" if 2 <= a < 2 + len(cand) else f"candidate {a - 2} (none)"
+
+    # ------------------------------------------------------------------ results
+    def record(self, seed: int | None = None) -> EpisodeRecord:
+        """The episode's record: trajectory, transcript, question steps and game-play metrics."""
+        traj = [self.graph.ids[i] for i in self.trajectory]
+        metrics = gameplay_metrics(self.graph, traj, self.game.end_panos, self.config.success_radius)
+        metrics["questions"] = float(self.turns)
+        metrics["steps"] = float(self.steps)
+        metrics["reward"] = float(self.total_reward)
+        return EpisodeRecord(
+            game_id=self.game.game_id,
+            scan=self.game.scan,
+            seed=seed,
+            target=self.game.target,
+            trajectory=traj,
+            transcript=list(self.transcript),
+            ask_steps=list(self.ask_steps),
+            metrics=metrics,
+            terminated=self.terminated,
+            truncated=self.truncated,
+        )
+
+
+_PRINTABLE = frozenset(__import__("string").printable)
+_DIRECTION_ORDER = ("ahead", "slightly left", "slightly right", "left", "right", "behind")

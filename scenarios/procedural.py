@@ -27,17 +27,19 @@ How a house is made (all randomness from ``numpy.random.default_rng(seed)``, so 
    and within :data:`SEE_THROUGH_DOOR_M` metres (a stand-in for line of sight).
 5. Games: the target is an object in 2-3 rooms, the goal region one of those rooms, the end panoramas
    its viewpoints; the start is outside every room containing the target, 4-35 hops from the nearest
-   goal viewpoint, drawn with weight hops^2 (far preferred, like CVDN's median of 18 hops).
+   goal viewpoint, drawn with weight hops^3 (far preferred; CVDN's median is 18 hops, these houses
+   being smaller give a median of 8).
 
-Measured on seeds 0-99 against the 90 Matterport3D scans (see :func:`house_statistics`): mean degree
-about 4 (real 3.97), median max degree 9 (real 9), mean edge length about 2.1 m (real 2.21 m);
-houses are smaller than real scans (~85 viewpoints, real median 102). 100 houses take well under 10 s.
+Figures (seeds 0-99 vs the 90 Matterport3D scans, :func:`house_statistics`, medians over houses):
+viewpoints 94.5 vs 102; mean degree 3.97 vs 3.88; max degree 8 vs 9; mean edge length 2.13 m vs
+2.13 m; rooms 10.5 vs 20.5 CVDN regions; 15 of the 100 houses have two floors. Generating the 100
+houses takes about 1.3 s on one CPU core.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,6 +147,21 @@ _PRIORITY_UPPER = (
     "bedroom", "bathroom", "bedroom", "closet", "bedroom", "office", "bathroom", "closet", "bedroom",
     "laundry room", "family room",
 )  # fmt: skip
+#: Objects that any room may hold (used when repeating objects so that enough are in 2-3 rooms).
+_GENERIC = (
+    "plant",
+    "vase",
+    "painting",
+    "picture",
+    "photo",
+    "lamp",
+    "clock",
+    "rug",
+    "trashcan",
+    "box",
+    "basket",
+    "mat",
+)
 _OPEN_PAIRS = {("dining room", "kitchen"), ("dining room", "living room"), ("kitchen", "living room")}
 # Height of an object's centre above the floor (metres): (low, high) of a uniform draw.
 _HEIGHT = {
@@ -229,11 +246,8 @@ def _split_blocks(
 def _floor_plan(n_rooms: int, n_floors: int, rng: np.random.Generator) -> tuple[list[_Room], dict]:
     """Rooms (rectangles with kind and floor) of a house, before types and doors."""
     hw = float(rng.choice([2.0, 2.5]))  # hallway width
-    d_bot = _snap(rng.uniform(4.5, 7.5))
-    d_top = _snap(rng.uniform(4.0, 7.5))
-    depth = d_bot + hw + d_top
     stairs = n_floors > 1
-    below_stairs = stairs and d_bot >= MIN_SIDE + 2.5
+    below_stairs = stairs and rng.random() < 0.6  # a small room behind the stairwell
     # Variants of the hallway: straight across, stopping short of an open end block, or a T.
     n_corr_opts = []
     for variant in ("straight", "end", "tee"):
@@ -254,6 +268,11 @@ def _floor_plan(n_rooms: int, n_floors: int, rng: np.random.Generator) -> tuple[
     variant, per_floor = n_corr_opts[int(rng.choice(len(n_corr_opts), p=weights / weights.sum()))]
     room_area = rng.uniform(20.0, 34.0)
     leaf_area = max(per_floor) * room_area
+    # Depth of the blocks on both sides of the hallway, so that the footprint is not too elongated.
+    inner = min(max(math.sqrt(leaf_area / rng.uniform(1.0, 2.0)), 8.5), 20.0)
+    d_bot = max(_snap(inner * rng.uniform(0.4, 0.6)), 5.0 if below_stairs else 4.5)
+    d_top = max(_snap(inner - d_bot), 4.0)
+    depth = d_bot + hw + d_top
     end_w = _snap(rng.uniform(4.5, 7.0)) if variant == "end" else 0.0
     length = (leaf_area - end_w * depth) / (depth - hw)
     if variant == "tee":
@@ -398,7 +417,12 @@ def _make_doors(rooms: list[_Room], n_floors: int, plan: dict, rng: np.random.Ge
             if r.type in ("closet", "bathroom") and beds and rng.random() < 0.4:
                 continue  # en-suite: opens into the bedroom below
             h = max(halls, key=lambda o: walls[(r.id, o.id)][3] - walls[(r.id, o.id)][2])
-            add(r, h, walls[(r.id, h.id)], wide=r.type in ("living room", "family room") and rng.random() < 0.5)
+            add(
+                r,
+                h,
+                walls[(r.id, h.id)],
+                wide=r.type in ("living room", "family room") and rng.random() < 0.5,
+            )
             connected.add(r.id)
         while len(connected) < len(on):
             progress = False
@@ -461,7 +485,7 @@ def _room_viewpoints(
     dj = gj[None, :] - gj[:, None]
     a, b = np.nonzero(np.triu(np.ones((len(gi), len(gi)), dtype=bool), 1))
     ai, aj = np.abs(di[a, b]), np.abs(dj[a, b])
-    o = rng.random() ** (0.6 if r.type in _OPEN_TYPES else 1.6)
+    o = rng.random() ** (0.4 if r.type in _OPEN_TYPES else 2.0)
     p = {k: b + s * o for k, (b, s) in _EDGE_P.items()}
     u = rng.random(len(a))
     keep = (ai + aj == 1) | ((ai == 1) & (aj == 1) & (u < p["diagonal"]))
@@ -498,33 +522,39 @@ def _place_objects(
             if ui < p:
                 put(r, name)
     targetable = [r for r in rooms if r.kind == "room"]
+
+    def can_hold(r: _Room, name: str) -> bool:
+        return name not in objs[r.id] and (
+            name in _GENERIC or any(n == name for n, _ in ROOM_OBJECTS[r.type])
+        )
+
     for _ in range(50):
         counts: dict[str, int] = {}
         for r in rooms:
             for name in objs[r.id]:
                 counts[name] = counts.get(name, 0) + 1
-        cands = [n for n, c in sorted(counts.items()) if 2 <= c <= 3]
-        if len(cands) >= min_candidates:
+        if sum(1 for c in counts.values() if 2 <= c <= 3) >= min_candidates:
             break
-        singles = [n for n, c in sorted(counts.items()) if c == 1]
-        rng.shuffle(singles)
-        added = False
-        for name in singles:
-            hosts = [r for r in targetable if name not in objs[r.id] and name in dict(ROOM_OBJECTS[r.type])]
-            if hosts:
-                put(hosts[int(rng.integers(0, len(hosts)))], name)
-                added = True
-                break
-        if not added:  # fall back: a new name in two rooms that may hold it
-            r = targetable[int(rng.integers(0, len(targetable)))]
-            fresh = [n for n, _ in ROOM_OBJECTS[r.type] if n not in counts]
-            if not fresh:
-                continue
-            name = fresh[int(rng.integers(0, len(fresh)))]
+        # Repeat an object that is in one room only, in another room that may hold it ...
+        options = [(n, r) for n, c in sorted(counts.items()) if c == 1 for r in targetable if can_hold(r, n)]
+        if options:
+            name, r = options[int(rng.integers(0, len(options)))]
             put(r, name)
-            others = [o for o in targetable if o.id != r.id]
-            if others:
-                put(others[int(rng.integers(0, len(others)))], name)
+            continue
+        # ... or put a new name in two rooms.
+        fresh = sorted({n for r in targetable for n, _ in ROOM_OBJECTS[r.type]} - set(counts)) + sorted(
+            set(_GENERIC) - set(counts)
+        )
+        placed = False
+        for i in rng.permutation(len(fresh)):
+            hosts = [r for r in targetable if can_hold(r, fresh[i])]
+            if len(hosts) >= 2:
+                for j in rng.choice(len(hosts), size=2, replace=False):
+                    put(hosts[int(j)], fresh[i])
+                placed = True
+                break
+        if not placed:
+            break
     return objs
 
 
@@ -605,7 +635,7 @@ def _make_games(
         if not ok.any():
             dead.add(p)
             continue
-        w = np.where(ok, h.astype(float) ** 2, 0.0)
+        w = np.where(ok, h.astype(float) ** 3, 0.0)
         s = int(rng.choice(len(w), p=w / w.sum()))
         used.add((name, rid, s))
         ends = tuple(sorted(graph.ids[i] for i in goal))
@@ -636,7 +666,8 @@ def generate_house(
 
     Args:
         seed: the house; all randomness comes from ``numpy.random.default_rng(seed)``.
-        n_rooms: rooms including hallways and stairs (default: 5-14 drawn from the seed).
+        n_rooms: rooms including hallways and stairs, at least 5 (8 with two floors); default 5-14
+            drawn from the seed.
         n_games: how many games to define (fewer when the house has too few valid starts).
         spacing: largest distance between grid viewpoints inside a room, metres.
         n_floors: 1 or 2 (default: 2 for about a quarter of the houses with 10 or more rooms).
@@ -650,7 +681,7 @@ def generate_house(
         n_floors = 2 if n >= 10 and floors_draw < 0.25 else 1
     if n_floors not in (1, 2):
         raise ScenarioError(f"n_floors must be 1 or 2, got {n_floors}")
-    if n < (3 if n_floors == 1 else 8):
+    if n < (5 if n_floors == 1 else 8):
         raise ScenarioError(f"n_rooms={n} is too few for {n_floors} floor(s)")
     rooms, plan = _floor_plan(n, n_floors, rng)
     _transform(rooms, plan, rng)
@@ -670,12 +701,13 @@ def generate_house(
             lo_end = not plan.get("stairs_flip", False)
             cx, cy = (r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2
             ts = [0.15, 0.5, 0.85] if lo_end else [0.85, 0.5, 0.15]
-            zs = [floor_z[0] + CAMERA_HEIGHT, (floor_z[0] + floor_z[-1]) / 2 + CAMERA_HEIGHT, floor_z[-1] + CAMERA_HEIGHT]
+            zs = [
+                floor_z[0] + CAMERA_HEIGHT,
+                (floor_z[0] + floor_z[-1]) / 2 + CAMERA_HEIGHT,
+                floor_z[-1] + CAMERA_HEIGHT,
+            ]
             pos = np.array(
-                [
-                    [r.x0 + t * r.w, cy, z] if horiz_x else [cx, r.y0 + t * r.h, z]
-                    for t, z in zip(ts, zs)
-                ]
+                [[r.x0 + t * r.w, cy, z] if horiz_x else [cx, r.y0 + t * r.h, z] for t, z in zip(ts, zs)]
             )
             local = [(0, 1), (1, 2)]
             fl = np.array([0, -1, n_floors - 1])
@@ -745,12 +777,27 @@ def generate_house(
         counts[r.type] = counts.get(r.type, 0) + 1
         label = r.type if counts[r.type] == 1 else f"{r.type} {counts[r.type]}"
         layout_rooms.append(
-            {"id": str(r.id), "type": r.type, "name": label, "x0": r.x0, "y0": r.y0, "x1": r.x1, "y1": r.y1, "floor": r.floor}
+            {
+                "id": str(r.id),
+                "type": r.type,
+                "name": label,
+                "x0": r.x0,
+                "y0": r.y0,
+                "x1": r.x1,
+                "y1": r.y1,
+                "floor": r.floor,
+            }
         )
     layout = {
         "rooms": layout_rooms,
         "doors": [
-            {"x": d["x"], "y": d["y"], "floor": d["floor"], "rooms": tuple(str(i) for i in d["rooms"]), "wide": d["wide"]}
+            {
+                "x": d["x"],
+                "y": d["y"],
+                "floor": d["floor"],
+                "rooms": tuple(str(i) for i in d["rooms"]),
+                "wide": d["wide"],
+            }
             for d in doors
         ],
         "floors": [{"index": f, "z": z} for f, z in enumerate(floor_z)],
@@ -791,11 +838,10 @@ def house_statistics(scenes: Iterable[Scene]) -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {"houses": {"count": float(len(rows["games"]))}}
     for k, v in rows.items():
         a = np.array(v) if v else np.zeros(1)
-        out[k] = {"min": float(a.min()), "median": float(np.median(a)), "mean": float(a.mean()), "max": float(a.max())}
+        out[k] = {
+            "min": float(a.min()),
+            "median": float(np.median(a)),
+            "mean": float(a.mean()),
+            "max": float(a.max()),
+        }
     return out
-
-
-def _check_vocab(vocab: Sequence[str]) -> None:  # used by tests: every table name is a CVDN name
-    missing = sorted({n for t in ROOM_OBJECTS.values() for n, _ in t} - set(vocab))
-    if missing:
-        raise ScenarioError(f"room object tables use names outside the vocabulary: {missing}")

@@ -13,6 +13,8 @@ COMMAND_MODULES = [
     "gameplay.commands.info",
     "gameplay.commands.play",
     "gameplay.score",
+    "gameplay.commands.train",
+    "gameplay.commands.tournament",
 ]
 
 

@@ -28,7 +28,8 @@ from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 
 from gameplay.render import render_ansi, render_rgb
-from gameplay.state import AGENTS, GameConfig, GameState, IllegalActionError
+from gameplay.wrappers import FastAssertOutOfBounds, FastOrderEnforcing
+from gameplay.state import AGENTS, GameConfig, GameState, GameTables, IllegalActionError
 from scenarios.sets import GameSet, load_game_set
 
 __all__ = ["env", "raw_env", "IllegalActionError", "TerminateIllegal", "DEFAULT_GAMES"]
@@ -39,7 +40,7 @@ _BIG = np.float32(1e6)
 
 
 def env(illegal_reward: float | None = None, **config: Any) -> AECEnv:
-    """The game with PettingZoo's standard wrappers (bounds and order checks).
+    """The game with PettingZoo's standard wrappers (bounds and order checks; see :mod:`gameplay.wrappers`).
 
     With ``illegal_reward`` set, an illegal navigator action ends the episode with that reward for the
     team (PettingZoo's usual penalty) instead of raising :class:`IllegalActionError`.
@@ -47,9 +48,8 @@ def env(illegal_reward: float | None = None, **config: Any) -> AECEnv:
     e: AECEnv = raw_env(**config)
     if illegal_reward is not None:
         e = TerminateIllegal(e, illegal_reward)
-    e = wrappers.AssertOutOfBoundsWrapper(e)
-    e = wrappers.OrderEnforcingWrapper(e)
-    return e
+    e = FastAssertOutOfBounds(e)
+    return FastOrderEnforcing(e)
 
 
 class raw_env(AECEnv):
@@ -60,11 +60,11 @@ class raw_env(AECEnv):
             ``cvdn[:SCANS]``, ``ndh:FILE``, ``r2r:FILE``).
         data_dir: the data directory for real houses.
         features: a FeatureStore for the per-view features (default: semantic features from object tags).
-        render_mode: ``"ansi"`` or ``"rgb_array"``.
+        render_mode: ``"human"`` (prints), ``"ansi"`` (returns text) or ``"rgb_array"`` (a top-down map).
         **rules: fields of :class:`~gameplay.state.GameConfig` (mode, action_space, lookahead, ...).
     """
 
-    metadata = {"render_modes": ["ansi", "rgb_array"], "name": "cvdn_gameplay_v0", "is_parallelizable": False}
+    metadata = {"render_modes": ["human", "ansi", "rgb_array"], "name": "cvdn_gameplay_v0", "is_parallelizable": False}
 
     def __init__(
         self,
@@ -101,7 +101,9 @@ class raw_env(AECEnv):
         self._rng = np.random.default_rng()
         self._seed: int | None = None
         self.state: GameState | None = None
-        self._cache: dict[tuple, tuple[np.ndarray, str]] = {}
+        self._cache: dict[tuple, tuple[np.ndarray, str, np.ndarray]] = {}
+        self._guide_cache: dict[tuple, tuple[np.ndarray, str]] = {}
+        self._tables: dict[str, GameTables] = {}
 
     # ------------------------------------------------------------------ spaces
     def _make_observation_spaces(self) -> dict[str, spaces.Dict]:
@@ -140,7 +142,10 @@ class raw_env(AECEnv):
         self._seed = seed
         game = self._pick_game((options or {}).get("game"))
         scene = self.games.scene(game)
-        self.state = GameState(scene, game, self.config, self.features)
+        tables = self._tables.get(game.game_id)
+        if tables is None:
+            tables = self._tables[game.game_id] = GameTables(scene, game, self.config)
+        self.state = GameState(scene, game, self.config, self.features, tables)
         self.agents = list(self.possible_agents)
         self.rewards = dict.fromkeys(self.agents, 0.0)
         self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
@@ -197,12 +202,13 @@ class raw_env(AECEnv):
         key = (st.game.scan, st.pos, st.heading, st.elevation)
         cached = self._cache.get(key)
         if cached is None:
-            cached = (st.relative_candidates(), st.tags_by_direction())
+            cached = (st.relative_candidates(), st.tags_by_direction(), self.features.views(st.game.scan, st.viewpoint))
+            cached[0].flags.writeable = False
             if len(self._cache) > 50_000:
                 self._cache.clear()
             self._cache[key] = cached
         obs = {
-            "observation": self.features.views(st.game.scan, st.viewpoint),
+            "observation": cached[2],
             "candidates": cached[0],
             "state": np.array([st.steps, st.turns, st.heading, st.elevation], dtype=np.float32),
             "target": st.game.target,
@@ -214,18 +220,28 @@ class raw_env(AECEnv):
         return obs
 
     def _guide_obs(self, st: GameState) -> dict:
+        key = (st.game.game_id, st.pos, st.heading)
+        cached = self._guide_cache.get(key)
+        if cached is None:
+            if len(self._guide_cache) > 20_000:
+                self._guide_cache.clear()
+            cached = self._guide_cache[key] = self._guide_numbers(st)
+        return {
+            "observation": cached[0],
+            "target": st.game.target,
+            "dialog": st.dialog_text,
+            "question": st.question,
+            "path": cached[1],
+        }
+
+    def _guide_numbers(self, st: GameState) -> tuple[np.ndarray, str]:
         steps = st.lookahead_steps()
         num = np.zeros((self.config.lookahead, 5), dtype=np.float32)
         for k, s in enumerate(steps):
             dz = {"up": 1.0, "down": -1.0}.get(s["stairs"], 0.0)
             num[k] = (s["rel_heading"], dz, s["distance"], float(s["in_goal"]), 1.0)
-        return {
-            "observation": num,
-            "target": st.game.target,
-            "dialog": st.dialog_text,
-            "question": st.question,
-            "path": st.guide_path_text(),
-        }
+        num.flags.writeable = False
+        return num, st.guide_path_text(steps)
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> str | np.ndarray | None:
@@ -236,10 +252,14 @@ class raw_env(AECEnv):
             return None
         if self.state is None:
             raise RuntimeError("render() before reset()")
+        if self.render_mode == "human":  # a person at a terminal: print the ansi view
+            print(render_ansi(self.state), end="")
+            return None
         return render_ansi(self.state) if self.render_mode == "ansi" else render_rgb(self.state)
 
     def close(self) -> None:
         self._cache.clear()
+        self._guide_cache.clear()
 
 
 class TerminateIllegal(wrappers.BaseWrapper):

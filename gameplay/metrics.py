@@ -270,6 +270,12 @@ def ndtw(graph: NavGraph, reference: Viewpoints, query: Viewpoints) -> float:
     return math.exp(-_dtw_cost(_cost(graph, r, q)) / (MARGIN * len(r)))
 
 
+def ndtw_from_cost(cost: np.ndarray) -> float:
+    """nDTW from a precomputed cost matrix ``C[i, j] = d(r_i, q_j)`` of shape (|R|, |Q|):
+    ``exp(-DTW / (3 * |R|))``. For hot loops that already hold graph indices."""
+    return math.exp(-_dtw_cost(cost) / (MARGIN * cost.shape[0]))
+
+
 def sdtw(graph: NavGraph, reference: Viewpoints, query: Viewpoints) -> float:
     """Success-weighted nDTW: ``SDTW = SR * nDTW`` with the goal ``r_m``."""
     r = _indices(graph, reference, what="reference")

@@ -4,6 +4,8 @@ metrics), serialisable to one JSON line, plus the game-play metrics computed fro
 from __future__ import annotations
 
 import json
+
+import numpy as np
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
@@ -72,7 +74,7 @@ def format_transcript(rec: EpisodeRecord) -> str:
 
 
 def gameplay_metrics(
-    graph: NavGraph, trajectory: Sequence[str], end_panos: Sequence[str], radius: float = 3.0
+    graph: NavGraph, trajectory: Sequence[str] | Sequence[int], end_panos: Sequence[str] | Sequence[int], radius: float = 3.0
 ) -> dict[str, float]:
     """Game-play metrics against the goal region, as CVDN games define it.
 
@@ -83,23 +85,26 @@ def gameplay_metrics(
     - NE = min_{e in E} d(f, e); SR = NE < radius; OSR = min over the trajectory of that distance < radius
     - PL = sum of edge lengths; SPL = SR * d(s, g) / max(PL, d(s, g))
     - nDTW = exp(-DTW(R, Q) / (3 m * |R|)), R = shortest path s -> g; SDTW = SR * nDTW
+
+    (viewpoints may be given as ids or as graph indices)
     """
-    ends = [graph.idx(e) for e in end_panos]
-    q = [graph.idx(v) for v in trajectory]
-    d_end = graph.dist[:, ends]  # (N, E)
-    near_start = d_end[q[0]].min()
-    goal = ends[int(d_end[q[0]].argmin())]
-    ne = float(d_end[q[-1]].min())
+    ends = np.array([graph.idx(e) if isinstance(e, str) else int(e) for e in end_panos], dtype=np.int64)
+    q = np.array([graph.idx(v) if isinstance(v, str) else int(v) for v in trajectory], dtype=np.int64)
+    dist = graph.dist
+    d_end = dist[q[:, None], ends]  # (T, E) distances of the visited viewpoints to the goal region
+    near = d_end.min(axis=1)  # (T,)
+    goal = int(ends[int(d_end[0].argmin())])
+    ne = float(near[-1])
     sr = float(ne < radius)
-    pl = float(sum(graph.dist[a, b] for a, b in zip(q[:-1], q[1:])))
-    sp = float(graph.dist[q[0], goal])
-    ref = graph.shortest_path_idx(q[0], goal)
-    nd = M.ndtw(graph, ref, q)
+    pl = float(dist[q[:-1], q[1:]].sum())
+    sp = float(dist[q[0], goal])
+    ref = np.array(graph.shortest_path_idx(int(q[0]), goal), dtype=np.int64)
+    nd = M.ndtw_from_cost(dist[ref[:, None], q])
     return {
-        "gp": float(near_start - ne),
+        "gp": float(near[0] - ne),
         "nav_error": ne,
         "sr": sr,
-        "osr": float(d_end[q].min() < radius),
+        "osr": float(near.min() < radius),
         "path_length": pl,
         "spl": sr * (sp / max(pl, sp) if sp > 0 else float(pl == 0)),
         "ndtw": nd,

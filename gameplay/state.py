@@ -35,6 +35,7 @@ __all__ = [
     "AGENTS",
     "GameConfig",
     "GameState",
+    "GameTables",
     "IllegalActionError",
     "VIEWPOINT",
     "TURN",
@@ -119,17 +120,12 @@ class _HouseCache:
     feats: dict[int, np.ndarray] = field(default_factory=dict)
 
 
-class GameState:
-    """The state and rules of one episode. Create it, ``reset(game, seed)``, then ``apply(action)``
-    for whichever agent ``current`` names, until ``done``."""
+class GameTables:
+    """Everything about one game that does not change during an episode: distances to the goal
+    region and memoised masks and oracle actions. Shared by all episodes of that game."""
 
-    def __init__(self, scene: Scene, game: Game, config: GameConfig, features: Any = None):
-        self.scene = scene
-        self.graph = scene.graph
-        self.game = game
-        self.config = config
-        self.features = features
-        g = self.graph
+    def __init__(self, scene: Scene, game: Game, config: GameConfig):
+        g = scene.graph
         self.goal_idx = np.array([g.idx(v) for v in game.end_panos], dtype=np.int64)
         if len(self.goal_idx) == 0:
             raise ValueError(f"game {game.game_id}: no goal viewpoints")
@@ -141,6 +137,27 @@ class GameState:
         self.start = g.idx(game.start)
         if not np.isfinite(self.goal_dist[self.start]):
             raise ValueError(f"game {game.game_id}: the goal region is unreachable from start {game.start}")
+        self.masks: dict[tuple, np.ndarray] = {}
+        self.oracle: dict[tuple, int] = {}
+
+
+class GameState:
+    """The state and rules of one episode. Create it (it starts reset), then ``apply(action)`` for
+    whichever agent ``current`` names, until ``done``; ``reset()`` replays the same game."""
+
+    def __init__(
+        self, scene: Scene, game: Game, config: GameConfig, features: Any = None, tables: GameTables | None = None
+    ):
+        self.scene = scene
+        self.graph = scene.graph
+        self.game = game
+        self.config = config
+        self.features = features
+        t = tables if tables is not None else GameTables(scene, game, config)
+        self.tables = t
+        self.goal_idx, self.goal_dist, self.goal_near, self.in_goal = t.goal_idx, t.goal_dist, t.goal_near, t.in_goal
+        self.start = t.start
+        self._masks, self._oracle = t.masks, t.oracle
         self.reset()
 
     # ------------------------------------------------------------------ lifecycle
@@ -185,7 +202,15 @@ class GameState:
         return self.config.mode == GENERAL and self.asked_at_step != self.steps
 
     def action_mask(self) -> np.ndarray:
-        """int8 mask over the navigator's actions."""
+        """int8 mask over the navigator's actions (read-only; memoised per decision point)."""
+        key = (self.pos, self.heading, self.elevation, self.can_ask())
+        mask = self._masks.get(key)
+        if mask is None:
+            mask = self._masks[key] = self._compute_mask()
+            mask.flags.writeable = False
+        return mask
+
+    def _compute_mask(self) -> np.ndarray:
         cfg = self.config
         mask = np.zeros(cfg.n_actions, dtype=np.int8)
         if cfg.action_space == VIEWPOINT:
@@ -211,6 +236,13 @@ class GameState:
 
     def oracle_action(self) -> int:
         """The navigator action that follows the shortest path to the closest goal viewpoint."""
+        key = (self.pos, self.heading, self.elevation)
+        a = self._oracle.get(key)
+        if a is None:
+            a = self._oracle[key] = self._compute_oracle_action()
+        return a
+
+    def _compute_oracle_action(self) -> int:
         g, cfg = self.graph, self.config
         if self.in_goal[self.pos] or self.goal_dist[self.pos] < 1e-9:
             return STOP if cfg.action_space == VIEWPOINT else T_STOP
@@ -349,30 +381,38 @@ class GameState:
         """The next ``lookahead`` steps of the shortest path to the closest goal viewpoint, as the guide
         sees them: viewpoint, turn from the previous heading, elevation change, distance, room, objects
         visible there, and whether it lies in the goal region."""
-        g, scene = self.graph, self.scene
+        g = self.graph
         goal = int(self.goal_near[self.pos])
         path = g.shortest_path_idx(self.pos, goal)[: self.config.lookahead + 1]
         steps, heading = [], self.heading
         for a, b in zip(path[:-1], path[1:]):
-            h = float(g.heading[a, b])
-            dz = float(g.positions[b, 2] - g.positions[a, 2])
-            vid = g.ids[b]
-            steps.append(
-                {
-                    "viewpoint": vid,
-                    "turn": turn_word(h - heading),
-                    "rel_heading": round(float(wrap_angle(h - heading)), 4),
-                    "stairs": "up" if dz > 1.0 else ("down" if dz < -1.0 else ""),
-                    "distance": round(float(g.dist[a, b]), 3),
-                    "room": scene.room_name(vid),
-                    "objects": list(scene.room_objects(vid)),
-                    "in_goal": bool(self.in_goal[b]),
-                }
-            )
+            h, static = self._edge_info(a, b)
+            rel = float(wrap_angle(h - heading))
+            step = {"viewpoint": static[0], "turn": turn_word(rel), "rel_heading": round(rel, 4)}
+            step.update(static[1])
+            step["in_goal"] = bool(self.in_goal[b])
+            steps.append(step)
             heading = h
         return steps
 
-    def guide_path_text(self) -> str:
+    def _edge_info(self, a: int, b: int) -> tuple[float, tuple[str, dict]]:
+        """Heading and the goal-independent facts of the step a -> b (cached per scene)."""
+        cache = _EDGE_CACHE.setdefault(id(self.scene), {})
+        hit = cache.get((a, b))
+        if hit is None:
+            g, scene = self.graph, self.scene
+            dz = float(g.positions[b, 2] - g.positions[a, 2])
+            vid = g.ids[b]
+            static = {
+                "stairs": "up" if dz > 1.0 else ("down" if dz < -1.0 else ""),
+                "distance": round(float(g.dist[a, b]), 3),
+                "room": scene.room_name(vid),
+                "objects": list(scene.room_objects(vid)),
+            }
+            hit = cache[(a, b)] = (float(g.heading[a, b]), (vid, static))
+        return hit
+
+    def guide_path_text(self, steps: list[dict] | None = None) -> str:
         """The guide's look-ahead as JSON (a Text observation; see :meth:`lookahead_steps`)."""
         return json.dumps(
             {
@@ -381,7 +421,7 @@ class GameState:
                     "in_goal": bool(self.in_goal[self.pos]),
                     "distance_to_goal": round(float(self.goal_dist[self.pos]), 3),
                 },
-                "steps": self.lookahead_steps(),
+                "steps": self.lookahead_steps() if steps is None else steps,
             },
             separators=(",", ":"),
         )
@@ -400,7 +440,7 @@ class GameState:
     def record(self, seed: int | None = None) -> EpisodeRecord:
         """The episode's record: trajectory, transcript, question steps and game-play metrics."""
         traj = [self.graph.ids[i] for i in self.trajectory]
-        metrics = gameplay_metrics(self.graph, traj, self.game.end_panos, self.config.success_radius)
+        metrics = gameplay_metrics(self.graph, self.trajectory, self.goal_idx, self.config.success_radius)
         metrics["questions"] = float(self.turns)
         metrics["steps"] = float(self.steps)
         metrics["reward"] = float(self.total_reward)
@@ -419,4 +459,6 @@ class GameState:
 
 
 _PRINTABLE = frozenset(__import__("string").printable)
+#: id(scene) -> {(a, b): (heading, (viewpoint id, static step facts))}; scenes live as long as their game set.
+_EDGE_CACHE: dict[int, dict[tuple[int, int], tuple[float, tuple[str, dict]]]] = {}
 _DIRECTION_ORDER = ("ahead", "slightly left", "slightly right", "left", "right", "behind")

@@ -1,0 +1,130 @@
+"""Typed training configs (CleanRL style): a dataclass whose field docstrings document each knob,
+filled from a YAML file plus ``--set key=value`` overrides, with unknown keys rejected by name.
+
+Field docs are the string literal right after each field in the class body (as attribute docstrings)::
+
+    @dataclass
+    class Config:
+        lr: float = 1e-4
+        "learning rate of AdamW"
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+import textwrap
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from scenarios.errors import DataFileError, ScenarioError
+
+__all__ = ["load_config", "field_docs", "describe_config", "config_to_dict"]
+
+C = TypeVar("C")
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings of a dataclass's fields (the string after each field)."""
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    except (OSError, TypeError):
+        return {}
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs = {}
+    for a, b in zip(body, body[1:]):
+        if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name):
+            if isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str):
+                docs[a.target.id] = " ".join(b.value.value.split())
+    return docs
+
+
+def describe_config(cls: type) -> str:
+    """A ``--help``-style listing of a config dataclass: name, type, default and doc of each field."""
+    docs = field_docs(cls)
+    hints = typing.get_type_hints(cls)
+    lines = [f"{cls.__name__} fields (YAML keys or --set KEY=VALUE):"]
+    for f in dataclasses.fields(cls):
+        default = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else "(required)"  # type: ignore[misc]
+        )
+        t = getattr(hints.get(f.name), "__name__", str(hints.get(f.name)))
+        lines.append(f"  {f.name} ({t}, default {default!r})")
+        if f.name in docs:
+            lines.append(f"      {docs[f.name]}")
+    return "\n".join(lines)
+
+
+def _coerce(value: Any, hint: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin is typing.Union or (origin is not None and str(origin) == "<class 'types.UnionType'>"):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _coerce(value, inner[0], where) if inner else value
+    if hint is bool:
+        if isinstance(value, str):
+            if value.lower() in ("1", "true", "yes", "on"):
+                return True
+            if value.lower() in ("0", "false", "no", "off"):
+                return False
+            raise ScenarioError(f"{where}: expected a boolean, got {value!r}")
+        return bool(value)
+    if hint in (int, float, str):
+        try:
+            return hint(value)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"{where}: expected {hint.__name__}, got {value!r}") from None
+    if origin in (list, tuple):
+        if isinstance(value, str):
+            value = [v for v in value.split(",") if v]
+        if not isinstance(value, (list, tuple)):
+            raise ScenarioError(f"{where}: expected a list, got {value!r}")
+        inner = args[0] if args else Any
+        items = [_coerce(v, inner, where) if inner is not Any else v for v in value]
+        return tuple(items) if origin is tuple else items
+    return value
+
+
+def load_config(cls: type[C], path: str | Path | None = None, overrides: list[str] | None = None, **extra: Any) -> C:
+    """Build ``cls`` from a YAML file, then ``KEY=VALUE`` overrides, then keyword arguments (non-None).
+
+    An unknown key or a value of the wrong type is a :class:`ScenarioError` naming the file and key.
+    """
+    data: dict[str, Any] = {}
+    where = "config"
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise DataFileError(p, "config file not found")
+        try:
+            loaded = yaml.safe_load(p.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise DataFileError(p, f"not valid YAML ({exc})") from None
+        if not isinstance(loaded, dict):
+            raise DataFileError(p, "expected a mapping of config keys")
+        data.update(loaded)
+        where = str(p)
+    for item in overrides or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ScenarioError(f"--set {item!r}: expected KEY=VALUE")
+        data[key.strip()] = yaml.safe_load(value)
+    data.update({k: v for k, v in extra.items() if v is not None})
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ScenarioError(f"{where}: unknown config key(s) {unknown}; valid keys: {sorted(fields)}")
+    hints = typing.get_type_hints(cls)
+    values = {k: _coerce(v, hints[k], f"{where}: key {k!r}") for k, v in data.items()}
+    return cls(**values)
+
+
+def config_to_dict(cfg: Any) -> dict[str, Any]:
+    """A plain dict of a config dataclass (for saving beside a checkpoint)."""
+    return dataclasses.asdict(cfg)

@@ -1,0 +1,59 @@
+"""``gameplay train KIND`` and ``gameplay eval KIND``: thin dispatchers to the trainers and evaluators in
+:mod:`agents`, imported only when the command runs (so ``import gameplay`` never imports torch).
+
+Each trainer is a function ``main(args) -> int`` taking the parsed arguments below; its config is a
+YAML file whose keys are the fields of the trainer's config dataclass (``--show-config`` lists them
+with their docs and defaults), and ``--set key=value`` overrides single fields.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from gameplay.policy import _load
+
+TRAINERS = {
+    "navigator": "agents.train_navigator:main",
+    "pretrain": "agents.pretrain:main",
+    "asker": "agents.train_asker:main",
+    "guide": "agents.train_seq2seq:main_guide",
+    "questioner": "agents.train_seq2seq:main_questioner",
+    "gameplay": "agents.train_gameplay:main",
+}
+EVALUATORS = {
+    "navigator": "agents.eval_navigator:main",
+    "asker": "agents.train_asker:evaluate_main",
+    "guide": "agents.eval_seq2seq:main_guide",
+    "questioner": "agents.eval_seq2seq:main_questioner",
+}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    t = sub.add_parser("train", help="train a model: " + ", ".join(TRAINERS))
+    t.add_argument("kind", choices=sorted(TRAINERS))
+    t.add_argument("--config", help="YAML config (see agents/configs/*-tiny.yaml)")
+    t.add_argument("--data", default=None, help="data directory (laid out as ../shared/data)")
+    t.add_argument("--out", help="output directory: checkpoints, logs; a rerun resumes from it")
+    t.add_argument("--navigator", default=None, help="navigator checkpoint DIR (asker, gameplay)")
+    t.add_argument("--guide", default=None, help="guide name (gameplay): template, seq2seq:DIR, ...")
+    t.add_argument("--questioner", default=None, help="questioner name (gameplay)")
+    t.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
+    t.add_argument("--show-config", action="store_true", help="list the config fields with docs and defaults, then exit")
+    t.set_defaults(func=_dispatch(TRAINERS))
+
+    e = sub.add_parser("eval", help="evaluate a checkpoint: " + ", ".join(EVALUATORS))
+    e.add_argument("kind", choices=sorted(EVALUATORS))
+    e.add_argument("--checkpoint", required=True, help="checkpoint directory")
+    e.add_argument("--ndh", required=True, help="NDH file of held-out instances")
+    e.add_argument("--data", default=None, help="data directory (laid out as ../shared/data)")
+    e.add_argument("--path-type", default="planner_path", choices=["planner_path", "player_path", "trusted_path"])
+    e.add_argument("--predictions", default=None, help="write the trajectories in leaderboard format (navigator)")
+    e.add_argument("--batch-size", type=int, default=32)
+    e.set_defaults(func=_dispatch(EVALUATORS))
+
+
+def _dispatch(table: dict[str, str]):
+    def run(args: argparse.Namespace) -> int:
+        return int(_load(table[args.kind], f"{args.command} {args.kind}")(args) or 0)
+
+    return run

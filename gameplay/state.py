@@ -73,7 +73,8 @@ class GameConfig:
     lookahead: int = 5
     ask_every: int = 4
     max_turns: int = 20
-    max_steps: int = 40
+    max_steps: int | None = None
+    "navigation actions before truncation (default 40 for viewpoint selection, 80 low-level actions turn-based)"
     question_cost: float = 0.0
     success_bonus: float = 3.0
     success_radius: float = 3.0
@@ -85,6 +86,8 @@ class GameConfig:
             raise ValueError(f"GameConfig.mode must be 'regular' or 'general', not {self.mode!r}")
         if self.action_space not in (VIEWPOINT, TURN):
             raise ValueError(f"GameConfig.action_space must be 'viewpoint' or 'turn', not {self.action_space!r}")
+        if self.max_steps is None:  # RMM plays 80 low-level actions; 40 viewpoint moves cover CVDN paths
+            object.__setattr__(self, "max_steps", 40 if self.action_space == VIEWPOINT else 80)
         for name in ("lookahead", "ask_every", "max_turns", "max_steps", "max_degree"):
             if getattr(self, name) < 1:
                 raise ValueError(f"GameConfig.{name} must be >= 1, not {getattr(self, name)}")
@@ -227,12 +230,7 @@ class GameState:
 
     def forward_target(self) -> int:
         """Turn-based FORWARD: the neighbour nearest the view centre within the forward cone, or -1."""
-        cand = self.candidates()
-        if len(cand) == 0:
-            return -1
-        rel = np.abs(wrap_angle(self.graph.heading[self.pos, cand] - self.heading))
-        k = int(np.argmin(rel))
-        return int(cand[k]) if rel[k] <= FORWARD_CONE else -1
+        return self._forward_from(self.heading)
 
     def oracle_action(self) -> int:
         """The navigator action that follows the shortest path to the closest goal viewpoint."""
@@ -249,13 +247,34 @@ class GameState:
         nxt = int(g.next_hop[self.pos, self.goal_near[self.pos]])
         if cfg.action_space == VIEWPOINT:
             return 2 + int(np.flatnonzero(self.candidates() == nxt)[0])
-        want = float(g.heading[self.pos, nxt])
-        rel = float(wrap_angle(want - self.heading))
-        if self.forward_target() == nxt:
-            return T_FORWARD
-        if abs(self.elevation) > 1e-6 and abs(rel) <= FORWARD_CONE:
-            return T_DOWN if self.elevation > 0 else T_UP
-        return T_RIGHT if rel > 0 else T_LEFT
+        # Turn-based: forward goes to the neighbour nearest the view centre, so the next hop may be
+        # reachable from no heading. Plan over the 12 reachable headings: turn toward the one whose
+        # forward target is the next hop; otherwise toward the reachable neighbour that gets closest
+        # (strictly closer to the goal, so the walk cannot cycle).
+        turns_to: dict[int, int] = {}
+        for k in range(12):
+            t = k if k <= 6 else k - 12  # signed number of 30-degree turns, + = right
+            tgt = self._forward_from(self.heading + t * TURN_STEP)
+            if tgt >= 0 and (tgt not in turns_to or abs(t) < abs(turns_to[tgt])):
+                turns_to[tgt] = t
+        if nxt in turns_to:
+            t = turns_to[nxt]
+        elif turns_to:
+            here = self.goal_dist[self.pos]
+            closer = [n for n in turns_to if self.goal_dist[n] < here - 1e-9] or list(turns_to)
+            t = turns_to[min(closer, key=lambda n: (g.dist[self.pos, n] + self.goal_dist[n], abs(turns_to[n])))]
+        else:
+            return T_STOP
+        return T_FORWARD if t == 0 else (T_RIGHT if t > 0 else T_LEFT)
+
+    def _forward_from(self, heading: float) -> int:
+        """The FORWARD target if the navigator faced ``heading`` (radians), or -1."""
+        cand = self.candidates()
+        if len(cand) == 0:
+            return -1
+        rel = np.abs(wrap_angle(self.graph.heading[self.pos, cand] - heading))
+        k = int(np.argmin(rel))
+        return int(cand[k]) if rel[k] <= FORWARD_CONE else -1
 
     # ------------------------------------------------------------------ transitions
     def apply(self, action: Any) -> float:

@@ -28,7 +28,7 @@ def add_game_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lookahead", type=int, default=5, help="shortest-path steps the guide sees")
     p.add_argument("--ask-every", type=int, default=4)
     p.add_argument("--max-turns", type=int, default=20)
-    p.add_argument("--max-steps", type=int, default=40)
+    p.add_argument("--max-steps", type=int, default=None, help="default 40 (viewpoint) or 80 (turn-based)")
     p.add_argument("--question-cost", type=float, default=0.0)
 
 

@@ -1,0 +1,134 @@
+"""Game-play speed: the env with scripted agents (raw, wrapped, PettingZoo's performance_benchmark),
+next to a plain Python loop doing the same graph moves; scripted episodes per second; and the batched
+runner vs the plain loop with a policy whose cost is one (batched) call."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import random
+import re
+import time
+
+import numpy as np
+
+from gameplay.env import env, raw_env
+from gameplay.play import BatchRunner, play_episode
+
+GAMES = "procedural:20"
+
+
+def _agent_steps(e, seconds: float = 3.0) -> float:
+    """Agent-steps/s with uniformly random legal navigator moves and fixed utterances."""
+    e.reset(seed=0)
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for agent in e.agent_iter(64):
+            obs, _, term, trunc, _ = e.last()
+            if term or trunc:
+                a = None
+            elif agent == "navigator":
+                a = random.choice(np.flatnonzero(obs["action_mask"]).tolist())
+            else:
+                a = "which way?" if agent == "questioner" else "go straight"
+            e.step(a)
+            steps += 1
+        if not e.agents:
+            e.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def _plain_loop(seconds: float = 2.0) -> float:
+    """The floor: a plain Python random walk over the same adjacency lists (one move per step)."""
+    e = raw_env(games=GAMES)
+    adj = [[int(k) for k in a] for a in e.games.scenes[next(iter(e.games.scenes))].graph.adj]
+    rng = random.Random(0)
+    pos, steps, start = 0, 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(10_000):
+            pos = rng.choice(adj[pos])
+        steps += 10_000
+    return steps / (time.perf_counter() - start)
+
+
+def _pettingzoo_benchmark(e) -> float:
+    from pettingzoo.test import performance_benchmark
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        performance_benchmark(e)
+    m = re.search(r"([\d.]+) turns per second", buf.getvalue())
+    return float(m.group(1)) if m else float("nan")
+
+
+class _Walker:
+    """A scripted navigator that never stops: a uniformly random legal move, seeded per slot."""
+
+    def reset(self, seeds, slots=None):
+        if slots is None:
+            self.rngs, slots = {}, range(len(seeds))
+        for s, seed in zip(slots, seeds):
+            self.rngs[s] = random.Random(seed)
+
+    def act(self, observations, infos=None, slots=None):
+        slots = range(len(observations)) if slots is None else slots
+        out = []
+        for o, s in zip(observations, slots):
+            legal = np.flatnonzero(o["action_mask"][2:]) + 2
+            out.append(int(self.rngs[s].choice(legal.tolist())))
+        return out
+
+
+class _FixedCost:
+    """Wraps a policy so that each call costs a fixed amount of compute, whatever the batch size
+    (like a neural forward pass that batching makes free per sequence)."""
+
+    def __init__(self, inner, size: int = 160):
+        self.inner = inner
+        self.w = np.random.default_rng(0).standard_normal((size, size))
+
+    def reset(self, seeds, slots=None):
+        self.inner.reset(seeds, slots)
+
+    def act(self, observations, infos=None, slots=None):
+        np.linalg.qr(self.w)  # the fixed cost of one call
+        return self.inner.act(observations, infos, slots)
+
+
+def _episodes_per_s(policies, rules, n: int, batch: int | None) -> float:
+    episodes = [(i % 20, i) for i in range(n)]
+    t = time.perf_counter()
+    if batch is None:
+        e = raw_env(games=GAMES, **rules)
+        for g, s in episodes:
+            play_episode(e, policies, s, g)
+    else:
+        BatchRunner(lambda: raw_env(games=GAMES, **rules), policies, batch_size=batch).run(episodes)
+    return n / (time.perf_counter() - t)
+
+
+def run() -> dict:
+    from agents.baselines import TemplateGuide, TemplateQuestioner
+
+    out: dict = {}
+    floor = _plain_loop()
+    raw = _agent_steps(raw_env(games=GAMES))
+    wrapped = _agent_steps(env(games=GAMES))
+    out["plain_python_graph_moves_per_s"] = round(floor)
+    out["raw_env_agent_steps_per_s"] = round(raw)
+    out["env()_agent_steps_per_s"] = round(wrapped)
+    out["pettingzoo_performance_benchmark_raw_turns_per_s"] = round(_pettingzoo_benchmark(raw_env(games=GAMES)))
+    out["pettingzoo_performance_benchmark_env()_turns_per_s"] = round(_pettingzoo_benchmark(env(games=GAMES)))
+    out["wrapped_over_raw"] = round(wrapped / raw, 2)
+    out["targets"] = "raw >= 150k agent-steps/s, env() >= 35k, scripted >= 1000 episodes/s, batched B=64 >= 10x plain"
+
+    rules = {"mode": "regular", "ask_every": 4, "max_steps": 20}  # 20 navigator steps, 5 exchanges
+    scripted = {"navigator": _Walker(), "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
+    out["scripted_episodes_per_s (20 steps, 5 exchanges)"] = round(_episodes_per_s(scripted, rules, 1000, None))
+    costly = {k: _FixedCost(v) for k, v in scripted.items()}
+    plain = _episodes_per_s(costly, rules, 100, None)
+    batched = _episodes_per_s(costly, rules, 640, 64)
+    out["fixed_cost_policy_plain_loop_episodes_per_s"] = round(plain, 1)
+    out["fixed_cost_policy_batch64_episodes_per_s"] = round(batched, 1)
+    out["batch64_over_plain"] = round(batched / plain, 1)
+    return out

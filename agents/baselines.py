@@ -241,7 +241,9 @@ def parse_tags(tags: str) -> dict[str, list[str]]:
 
 def clean_text(text: str, max_len: int = _MAX_UTTERANCE) -> str:
     """One line of printable text (whitespace runs become one space), cut at a word to ``max_len``."""
-    text = "".join(c if c in _PRINTABLE else " " for c in str(text))
+    text = str(text)
+    if not text.isascii() or not text.isprintable():  # rare: replace what the env would refuse
+        text = "".join(c if c in _PRINTABLE else " " for c in text)
     text = " ".join(text.split())
     if len(text) > max_len:
         cut = text[: max_len + 1].rsplit(" ", 1)[0] if " " in text[:max_len] else text[:max_len]

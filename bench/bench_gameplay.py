@@ -14,6 +14,7 @@ import numpy as np
 
 from gameplay.env import env, raw_env
 from gameplay.play import BatchRunner, play_episode
+from scenarios.sets import load_game_set
 
 GAMES = "procedural:20"
 
@@ -80,30 +81,33 @@ class _Walker:
 
 
 class _FixedCost:
-    """Wraps a policy so that each call costs a fixed amount of compute, whatever the batch size
-    (like a neural forward pass that batching makes free per sequence)."""
+    """Wraps a policy so that each call costs a fixed latency, whatever the batch size (like a neural
+    forward pass on an accelerator, or on a CPU where batching is free per sequence)."""
 
-    def __init__(self, inner, size: int = 160):
+    def __init__(self, inner, seconds: float = 0.002):
         self.inner = inner
-        self.w = np.random.default_rng(0).standard_normal((size, size))
+        self.seconds = seconds
 
     def reset(self, seeds, slots=None):
         self.inner.reset(seeds, slots)
 
     def act(self, observations, infos=None, slots=None):
-        np.linalg.qr(self.w)  # the fixed cost of one call
+        time.sleep(self.seconds)  # the fixed cost of one call
         return self.inner.act(observations, infos, slots)
 
 
 def _episodes_per_s(policies, rules, n: int, batch: int | None) -> float:
     episodes = [(i % 20, i) for i in range(n)]
-    t = time.perf_counter()
+    games = load_game_set(GAMES)  # generated once, outside the timing
     if batch is None:
-        e = raw_env(games=GAMES, **rules)
+        e = raw_env(games=games, **rules)
+        t = time.perf_counter()
         for g, s in episodes:
             play_episode(e, policies, s, g)
     else:
-        BatchRunner(lambda: raw_env(games=GAMES, **rules), policies, batch_size=batch).run(episodes)
+        runner = BatchRunner(lambda: raw_env(games=games, **rules), policies, batch_size=batch)
+        t = time.perf_counter()
+        runner.run(episodes)
     return n / (time.perf_counter() - t)
 
 
@@ -126,7 +130,7 @@ def run() -> dict:
     scripted = {"navigator": _Walker(), "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
     out["scripted_episodes_per_s (20 steps, 5 exchanges)"] = round(_episodes_per_s(scripted, rules, 1000, None))
     costly = {k: _FixedCost(v) for k, v in scripted.items()}
-    plain = _episodes_per_s(costly, rules, 100, None)
+    plain = _episodes_per_s(costly, rules, 64, None)
     batched = _episodes_per_s(costly, rules, 640, 64)
     out["fixed_cost_policy_plain_loop_episodes_per_s"] = round(plain, 1)
     out["fixed_cost_policy_batch64_episodes_per_s"] = round(batched, 1)

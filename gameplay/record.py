@@ -60,9 +60,6 @@ class EpisodeRecord:
 def format_transcript(rec: EpisodeRecord) -> str:
     """A readable, stable text form of an episode (used for saved seeded playthroughs)."""
     lines = [f"game {rec.game_id} seed {rec.seed} target {rec.target}"]
-    said = {}
-    for u in rec.transcript:
-        said.setdefault(u.step, []).append(u)
     for step, vp in enumerate(rec.trajectory):
         lines.append(f"  pos {step:2d} {vp}")
     for u in rec.transcript:

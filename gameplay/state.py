@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -206,7 +207,10 @@ class GameState:
 
     def action_mask(self) -> np.ndarray:
         """int8 mask over the navigator's actions (read-only; memoised per decision point)."""
-        key = (self.pos, self.heading, self.elevation, self.can_ask())
+        if self.config.action_space == VIEWPOINT:  # heading plays no part in viewpoint selection
+            key = (self.pos, self.can_ask())
+        else:
+            key = (self.pos, self.heading, self.elevation, self.can_ask())
         mask = self._masks.get(key)
         if mask is None:
             mask = self._masks[key] = self._compute_mask()
@@ -234,7 +238,7 @@ class GameState:
 
     def oracle_action(self) -> int:
         """The navigator action that follows the shortest path to the closest goal viewpoint."""
-        key = (self.pos, self.heading, self.elevation)
+        key = self.pos if self.config.action_space == VIEWPOINT else (self.pos, self.heading)
         a = self._oracle.get(key)
         if a is None:
             a = self._oracle[key] = self._compute_oracle_action()
@@ -373,28 +377,40 @@ class GameState:
     # ------------------------------------------------------------------ what agents see
     def relative_candidates(self) -> np.ndarray:
         """(max_degree, 4) float32: relative heading, relative elevation, distance (m), valid flag."""
-        g = self.graph
-        out = np.zeros((self.config.max_degree, 4), dtype=np.float32)
-        cand = self.candidates()
-        n = len(cand)
-        out[:n, 0] = wrap_angle(g.heading[self.pos, cand] - self.heading)
-        out[:n, 1] = g.elevation[self.pos, cand] - self.elevation
-        out[:n, 2] = g.dist[self.pos, cand]
-        out[:n, 3] = 1.0
+        cache = _CAND_CACHE.setdefault(self.graph, {})
+        base = cache.get((self.pos, self.config.max_degree))
+        if base is None:  # absolute heading, elevation, distance, valid; per viewpoint, once
+            g, cand = self.graph, self.candidates()
+            base = np.zeros((self.config.max_degree, 4), dtype=np.float32)
+            base[: len(cand), 0] = g.heading[self.pos, cand]
+            base[: len(cand), 1] = g.elevation[self.pos, cand]
+            base[: len(cand), 2] = g.dist[self.pos, cand]
+            base[: len(cand), 3] = 1.0
+            cache[(self.pos, self.config.max_degree)] = base
+        out = base.copy()
+        n = len(self.graph.adj[self.pos])
+        out[:n, 0] = (out[:n, 0] - self.heading + math.pi) % (2 * math.pi) - math.pi
+        if self.elevation:
+            out[:n, 1] -= self.elevation
         return out
 
     def tags_by_direction(self) -> str:
-        """What the navigator sees, as text: object tags grouped by direction relative to its heading."""
-        views = self.scene.view_tags[self.pos]
-        groups: dict[str, set[str]] = {}
-        for h in range(12):
-            rel = wrap_angle(h * TURN_STEP - self.heading)
-            word = turn_word(rel)
-            word = "ahead" if word == "straight" else ("behind" if word == "around" else word)
-            for e in range(3):
-                groups.setdefault(word, set()).update(views[12 * e + h])
-        parts = [f"{w}: {', '.join(sorted(groups[w]))}" for w in _DIRECTION_ORDER if groups.get(w)]
-        return "; ".join(parts)
+        """What the navigator sees, as text: object tags grouped by direction ("ahead", "left", ...)
+        relative to the nearest of the 12 view headings to its heading. Cached per (viewpoint, heading)."""
+        hq = int(round(self.heading / TURN_STEP)) % 12
+        cache = _TAGS_CACHE.setdefault(self.graph, {})
+        text = cache.get((self.pos, hq))
+        if text is None:
+            views = self.scene.view_tags[self.pos]
+            groups: dict[str, set[str]] = {}
+            for h in range(12):
+                word = _OFFSET_WORD[(h - hq) % 12]
+                for e in range(3):
+                    groups.setdefault(word, set()).update(views[12 * e + h])
+            text = cache[(self.pos, hq)] = "; ".join(
+                f"{w}: {', '.join(sorted(groups[w]))}" for w in _DIRECTION_ORDER if groups.get(w)
+            )
+        return text
 
     def lookahead_steps(self) -> list[dict]:
         """The next ``lookahead`` steps of the shortest path to the closest goal viewpoint, as the guide
@@ -416,7 +432,7 @@ class GameState:
 
     def _edge_info(self, a: int, b: int) -> tuple[float, tuple[str, dict]]:
         """Heading and the goal-independent facts of the step a -> b (cached per scene)."""
-        cache = _EDGE_CACHE.setdefault(id(self.scene), {})
+        cache = _EDGE_CACHE.setdefault(self.graph, {})
         hit = cache.get((a, b))
         if hit is None:
             g, scene = self.graph, self.scene
@@ -478,6 +494,20 @@ class GameState:
 
 
 _PRINTABLE = frozenset(__import__("string").printable)
-#: id(scene) -> {(a, b): (heading, (viewpoint id, static step facts))}; scenes live as long as their game set.
-_EDGE_CACHE: dict[int, dict[tuple[int, int], tuple[float, tuple[str, dict]]]] = {}
+#: Per-house caches, keyed by the graph (weakly: they go with their house).
+#: graph -> {(a, b): (heading, (viewpoint id, goal-independent facts of the step a -> b))}
+_EDGE_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: graph -> {(viewpoint, max_degree): (max_degree, 4) absolute candidate geometry}
+_CAND_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: graph -> {(viewpoint, heading bucket): tags-by-direction text}
+_TAGS_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _offset_word(k: int) -> str:
+    word = turn_word(k * TURN_STEP)
+    return "ahead" if word == "straight" else ("behind" if word == "around" else word)
+
+
+#: view-heading offset (in 30-degree steps, clockwise) -> direction word
+_OFFSET_WORD = [_offset_word(k) for k in range(12)]
 _DIRECTION_ORDER = ("ahead", "slightly left", "slightly right", "left", "right", "behind")

@@ -15,6 +15,12 @@ Example (``scenarios/tournaments/demo.yaml`` is a full one)::
         mode: regular                 # ... unless a lineup overrides them
       - navigator: random             # name defaults to a label built from the agents
 
+Top-level keys: ``lineups``, ``scenarios``, ``seeds``, the rules (:data:`RULE_DEFAULTS`), and ``name``,
+``description`` and ``data`` (the data directory for real houses, relative to the current directory;
+``--data`` overrides it). Lineup keys: ``name``, ``navigator``, ``questioner`` and ``guide`` (default
+``template``), ``asking`` (general mode), ``options`` (role -> keyword options), ``trained_with``, and
+any rule. A lineup may also be just a navigator name.
+
 Every lineup plays the same (game, seed) episodes, so results are paired; the environment seed of an
 episode depends only on (scenario, game id, seed index) (:func:`episode_seed`). Agents are checked by
 resolving them once when the spec is loaded, so a typo fails before any game is played.
@@ -26,7 +32,9 @@ its :attr:`~TournamentSpec.hash` is the sha256 of that form's canonical JSON.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
+import importlib
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -70,10 +78,17 @@ _FLOAT_RULES = ("question_cost", "success_bonus", "success_radius")
 
 _META_KEYS = ("name", "description", "data")
 TOP_KEYS = _META_KEYS + ("lineups", "scenarios", "seeds") + tuple(RULE_DEFAULTS)
-LINEUP_KEYS = ("name", "navigator", "questioner", "guide", "asking", "options", "trained_with") + tuple(RULE_DEFAULTS)
+LINEUP_KEYS = ("name", "navigator", "questioner", "guide", "asking", "options", "trained_with") + tuple(
+    RULE_DEFAULTS
+)
 
 
-_AGENT_DEFAULTS: dict[str, str | None] = {"navigator": None, "questioner": "template", "guide": "template", "asking": None}
+_AGENT_DEFAULTS: dict[str, str | None] = {
+    "navigator": None,
+    "questioner": "template",
+    "guide": "template",
+    "asking": None,
+}
 
 
 class SpecError(ScenarioError):
@@ -112,11 +127,11 @@ class Lineup:
 
     @property
     def asking_label(self) -> str:
-        """How this lineup decides to ask: its asking policy, ``regular:every K`` or ``navigator``
-        (general mode without an asking policy: the navigator's own ASK actions)."""
+        """How this lineup decides to ask: its asking policy, ``regular:every K`` or ``navigator's own``
+        (general mode without an asking policy: the navigator's own ASK actions, if any)."""
         if self.mode == "regular":
             return f"regular:every {self.rules['ask_every']}"
-        return self.asking if self.asking is not None else "navigator"
+        return self.asking if self.asking is not None else "navigator's own"
 
     @property
     def team(self) -> str:
@@ -223,7 +238,9 @@ def load_spec(path: str | Path, check_agents: bool = True) -> TournamentSpec:
     return parse_spec(text, source=p.name, check_agents=check_agents)
 
 
-def parse_spec(text: str | Mapping[str, Any], source: str = "<spec>", check_agents: bool = True) -> TournamentSpec:
+def parse_spec(
+    text: str | Mapping[str, Any], source: str = "<spec>", check_agents: bool = True
+) -> TournamentSpec:
     """Validate a spec given as YAML text or as a mapping. With ``check_agents`` every agent name is
     resolved once (constructing the policies), so unknown names and bad options fail here."""
     if isinstance(text, str):
@@ -249,11 +266,15 @@ class _Validator:
         for k in d:
             if k not in valid:
                 at = f"{where}.{k}" if where else str(k)
-                raise self.fail(at, f"unknown key; valid keys: {', '.join(valid)}")
+                near = difflib.get_close_matches(str(k), valid, n=1)
+                hint = f"did you mean {near[0]!r}? " if near else ""
+                raise self.fail(at, f"unknown key; {hint}valid keys: {', '.join(valid)}")
 
     def spec(self, raw: Any, text: str) -> TournamentSpec:
         if not isinstance(raw, Mapping):
-            raise self.fail("", f"expected a mapping of keys (lineups, scenarios, ...), got {type(raw).__name__}")
+            raise self.fail(
+                "", f"expected a mapping of keys (lineups, scenarios, ...), got {type(raw).__name__}"
+            )
         self.keys(raw, TOP_KEYS, "")
         base = self.rules(raw, "", dict(RULE_DEFAULTS))
         seeds = raw.get("seeds", 1)
@@ -330,7 +351,9 @@ class _Validator:
         for i, d in enumerate(raw):
             lu = self.lineup(d, f"lineups[{i}]", base)
             if lu.name in names:
-                raise self.fail(f"lineups[{i}].name", f"{lu.name!r} is already the name of lineups[{names[lu.name]}]")
+                raise self.fail(
+                    f"lineups[{i}].name", f"{lu.name!r} is already the name of lineups[{names[lu.name]}]"
+                )
             names[lu.name] = i
             out.append(lu)
         return out
@@ -359,7 +382,9 @@ class _Validator:
             if role not in ROLES:
                 raise self.fail(f"{where}.options.{role}", f"unknown role; valid roles: {', '.join(ROLES)}")
             if not isinstance(opts, Mapping):
-                raise self.fail(f"{where}.options.{role}", f"must be a mapping of keyword options, got {opts!r}")
+                raise self.fail(
+                    f"{where}.options.{role}", f"must be a mapping of keyword options, got {opts!r}"
+                )
         rules = self.rules(d, where, base)
         if agents["asking"] is not None and rules["mode"] != "general":
             raise self.fail(
@@ -406,18 +431,21 @@ class _Validator:
             module_form = sep and arg and ("." in head or arg[:1].isupper())
             if head not in REGISTRY[role] and not module_form:
                 valid = ", ".join(sorted(REGISTRY[role]))
-                raise self.fail(f"{where}.{role}", f"unknown name {name!r}; valid {role} names: {valid}, or module:Class")
+                raise self.fail(
+                    f"{where}.{role}", f"unknown name {name!r}; valid {role} names: {valid}, or module:Class"
+                )
             try:
                 built[role] = resolve(role, name, **lu.options.get(role, {}))
             except Exception as exc:  # any failure to build the agent is the spec's fault
                 raise self.fail(f"{where}.{role}", f"cannot build {name!r}: {_strip(exc)}") from None
         if lu.asking is not None:
             try:
-                from agents.asking import AskingNavigator
-
-                AskingNavigator(built["navigator"], built["asking"])
+                wrap = importlib.import_module("agents.asking").AskingNavigator  # agents: by name only
+                wrap(built["navigator"], built["asking"])
             except Exception as exc:
-                raise self.fail(f"{where}.asking", f"{lu.asking!r} cannot drive {lu.navigator!r}: {_strip(exc)}") from None
+                raise self.fail(
+                    f"{where}.asking", f"{lu.asking!r} cannot drive {lu.navigator!r}: {_strip(exc)}"
+                ) from None
 
 
 def _strip(exc: BaseException) -> str:

@@ -28,7 +28,19 @@ DB_NAME = "results.sqlite"
 EpisodeKey = tuple[str, str, str, int]
 KEY_COLUMNS = ("lineup", "scenario", "game_id", "seed")
 #: The metrics of :class:`~gameplay.record.EpisodeRecord`, one REAL column each (others are added as met).
-METRIC_COLUMNS = ("gp", "spl", "sr", "osr", "ndtw", "sdtw", "nav_error", "path_length", "questions", "steps", "reward")
+METRIC_COLUMNS = (
+    "gp",
+    "spl",
+    "sr",
+    "osr",
+    "ndtw",
+    "sdtw",
+    "nav_error",
+    "path_length",
+    "questions",
+    "steps",
+    "reward",
+)
 _INFO_COLUMNS = (
     ("env_seed", "INTEGER"),
     ("game_index", "INTEGER"),
@@ -130,7 +142,9 @@ class ResultStore:
         """Open an existing store (no spec check)."""
         path = Path(out_dir) / DB_NAME
         if not path.is_file():
-            raise SpecError(f"{out_dir}: no tournament results here (no {DB_NAME}); run `gameplay tournament run` first")
+            raise SpecError(
+                f"{out_dir}: no tournament results here (no {DB_NAME}); run `gameplay tournament run` first"
+            )
         conn = _connect(path)
         return cls(path, conn)
 
@@ -163,7 +177,10 @@ class ResultStore:
 
     # ------------------------------------------------------------------ rows
     def done_keys(self) -> set[EpisodeKey]:
-        return {(a, b, c, int(d)) for a, b, c, d in self.conn.execute("SELECT lineup, scenario, game_id, seed FROM episodes")}
+        return {
+            (a, b, c, int(d))
+            for a, b, c, d in self.conn.execute("SELECT lineup, scenario, game_id, seed FROM episodes")
+        }
 
     def count(self) -> int:
         return int(self.conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0])
@@ -179,7 +196,13 @@ class ResultStore:
         sql = f"INSERT OR IGNORE INTO episodes ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})"
         values = []
         for r in rows:
-            full = {**r.get("metrics", {}), **r, "code_version": version, "spec_hash": spec_hash, "timestamp": now}
+            full = {
+                **r.get("metrics", {}),
+                **r,
+                "code_version": version,
+                "spec_hash": spec_hash,
+                "timestamp": now,
+            }
             values.append([full.get(c) for c in cols])
         with self.conn:
             before = self.conn.total_changes
@@ -189,17 +212,29 @@ class ResultStore:
     def rows(self, columns: Iterable[str] | None = None) -> list[dict[str, Any]]:
         """Every row as a dict (all columns by default), in key order."""
         cols = list(columns) if columns is not None else self._column_order()
-        cur = self.conn.execute(f"SELECT {', '.join(cols)} FROM episodes ORDER BY lineup, scenario, game_id, seed")
+        cur = self.conn.execute(
+            f"SELECT {', '.join(cols)} FROM episodes ORDER BY lineup, scenario, game_id, seed"
+        )
         return [dict(zip(cols, r)) for r in cur]
 
     def metric_columns(self) -> list[str]:
         """The metric columns present (the standard ones first)."""
-        extra = sorted(self._columns - set(KEY_COLUMNS) - {c for c, _ in _INFO_COLUMNS + _TAIL_COLUMNS} - set(METRIC_COLUMNS))
+        extra = sorted(
+            self._columns
+            - set(KEY_COLUMNS)
+            - {c for c, _ in _INFO_COLUMNS + _TAIL_COLUMNS}
+            - set(METRIC_COLUMNS)
+        )
         return list(METRIC_COLUMNS) + extra
 
     # ------------------------------------------------------------------ internals
     def _column_order(self) -> list[str]:
-        return list(KEY_COLUMNS) + [c for c, _ in _INFO_COLUMNS] + self.metric_columns() + [c for c, _ in _TAIL_COLUMNS]
+        return (
+            list(KEY_COLUMNS)
+            + [c for c, _ in _INFO_COLUMNS]
+            + self.metric_columns()
+            + [c for c, _ in _TAIL_COLUMNS]
+        )
 
     def _ensure_metric_columns(self, rows: list[Mapping[str, Any]]) -> None:
         new = sorted({k for r in rows for k in r.get("metrics", {})} - self._columns)

@@ -1,0 +1,34 @@
+# Seq2seq Questioner, tiny: about 5 minutes on 2 CPU cores.
+#   gameplay train questioner --config agents/configs/questioner-tiny.yaml --data ../shared/data --out runs/questioner-tiny
+# `gameplay train questioner --show-config` lists every key with its doc and default.
+role: questioner
+d_model: 128
+encoder_layers: 2
+decoder_layers: 2
+attention_heads: 4
+ffn_dim: 512
+dropout: 0.1
+max_source_len: 256
+max_target_len: 32
+lookahead: 5
+step_features: false
+ndh: [ndh/val_seen.json]
+test_fraction: 0.2
+val_fraction: 0.15
+split_seed: 0
+scripted_games: procedural:40:1
+scripted_episodes: 1500
+scripted_real_episodes: 600
+scripted_val_games: procedural:6:2
+scripted_val_episodes: 48
+batch_size: 32
+lr: 0.001
+finetune_lr: 0.0003
+warmup_steps: 50
+pretrain_steps: 300
+finetune_steps: 200
+finetune_mix: 0.25
+eval_every: 50
+seed: 0
+threads: 2
+time_limit_min: 0

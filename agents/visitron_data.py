@@ -1,0 +1,367 @@
+"""Training data for the VISITRON navigator: examples from NDH, R2R and scripted games on procedural
+houses; the three supervision modes; teacher trajectories; batching padded to the longest.
+
+An example (:class:`NavExample`) is a dialog state and a supervision path: the navigator starts at
+``path[0]`` with heading ``heading``, reads ``target`` and ``dialog`` (the env's ``"Q: ...\\nA: ...\\n"``
+text) and should follow ``path`` and stop at its end.
+
+Rollouts use :class:`gameplay.state.GameState` (the env's own rules) through :class:`Simulator`, whose
+``observe`` builds the same observation dict as the env's navigator observation, so that training and
+play featurize identically (:func:`agents.visitron.featurize_steps`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.visitron import (
+    EncoderBatch,
+    StepBatch,
+    VisitronConfig,
+    build_text,
+    collate_text,
+    featurize_steps,
+    tags_of,
+    visual_tokens,
+)
+from gameplay.state import (
+    FORWARD_CONE,
+    STOP,
+    T_DOWN,
+    T_FORWARD,
+    T_LEFT,
+    T_RIGHT,
+    T_STOP,
+    T_UP,
+    GameConfig,
+    GameState,
+)
+from scenarios.datasets import NDHInstance, R2RPath
+from scenarios.errors import ScenarioError
+from scenarios.graph import wrap_angle
+from scenarios.scene import DialogTurn, Game, Scene
+
+__all__ = [
+    "SUPERVISION",
+    "NavExample",
+    "dialog_text",
+    "supervision_path",
+    "ndh_examples",
+    "r2r_examples",
+    "procedural_examples",
+    "cvdn_game_examples",
+    "Simulator",
+    "teacher_toward",
+    "teacher_batch",
+    "encoder_batch",
+]
+
+#: Supervision modes of the CVDN literature: the human navigator's path, the oracle (planner) path, or
+#: mixed (the human path when it reaches the oracle path's end after its first node, else the oracle's).
+SUPERVISION = ("human", "oracle", "mixed")
+
+
+@dataclass(frozen=True)
+class NavExample:
+    """One training example: a dialog state and the path to follow from ``path[0]``."""
+
+    source: str
+    scan: str
+    target: str
+    dialog: str
+    path: tuple[str, ...]
+    heading: float
+    end_panos: tuple[str, ...]
+    inst_idx: int = -1
+
+
+def dialog_text(turns: Iterable[DialogTurn]) -> str:
+    """NDH/CVDN dialog turns as the env's dialog text (questions ``Q:``, answers ``A:``, one per line)."""
+    out = []
+    for t in turns:
+        text = " ".join(str(t.text).split())
+        out.append(f"{'Q' if t.speaker == 'navigator' else 'A'}: {text}\n")
+    return "".join(out)
+
+
+def supervision_path(human: Sequence[str], oracle: Sequence[str], mode: str) -> tuple[str, ...]:
+    """The path to imitate under ``mode`` (see :data:`SUPERVISION`)."""
+    if mode == "human":
+        return tuple(human)
+    if mode == "oracle":
+        return tuple(oracle)
+    if mode == "mixed":
+        return tuple(human) if oracle[-1] in tuple(human)[1:] else tuple(oracle)
+    raise ScenarioError(f"unknown supervision {mode!r}: choose one of {', '.join(SUPERVISION)}")
+
+
+def ndh_examples(instances: Iterable[NDHInstance], mode: str) -> list[NavExample]:
+    """One example per NDH instance: its dialog history, start, and the ``mode`` supervision path."""
+    return [
+        NavExample(
+            source="ndh",
+            scan=i.scan,
+            target=i.target,
+            dialog=dialog_text(i.dialog),
+            path=supervision_path(i.player_path, i.planner_path, mode),
+            heading=i.start_heading,
+            end_panos=i.end_panos,
+            inst_idx=i.inst_idx,
+        )
+        for i in instances
+    ]
+
+
+def r2r_examples(paths: Iterable[R2RPath], scans: set[str] | None = None) -> list[NavExample]:
+    """One example per R2R instruction (as one guide answer, no target), in ``scans`` when given."""
+    return [
+        NavExample("r2r", p.scan, "", f"A: {' '.join(ins.split())}\n", p.path, p.heading, (p.path[-1],))
+        for p in paths
+        if scans is None or p.scan in scans
+        for ins in p.instructions
+    ]
+
+
+def procedural_examples(
+    n_houses: int, seed: int, mode: str, lookahead: int = 5, max_steps: int = 40
+) -> tuple[list[NavExample], dict[str, Scene]]:
+    """Dialogs played by the scripted agents on ``procedural:N:SEED`` houses, as NDH-like examples.
+
+    Each game is played in regular game-play (a question every 4 steps) by the dialog-following
+    navigator with the template questioner and guide; every exchange gives one example: the dialog
+    so far, the navigator's next steps up to the next question ("human" path) and the guide's
+    look-ahead of the shortest path ("oracle" path).
+    """
+    from agents.baselines import FollowerNavigator, TemplateGuide, TemplateQuestioner
+    from gameplay.env import raw_env
+    from gameplay.play import play_episode
+    from scenarios.sets import load_game_set
+
+    gs = load_game_set(f"procedural:{n_houses}:{seed}")
+    env = raw_env(
+        games=gs, mode="regular", action_space="viewpoint", lookahead=lookahead, max_steps=max_steps
+    )
+    pols = {"navigator": FollowerNavigator(), "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
+    out: list[NavExample] = []
+    for k, game in enumerate(gs.games):
+        rec = play_episode(env, pols, seed * 1_000_003 + k, game=k)
+        graph = gs.scene(game).graph
+        traj = rec.trajectory
+        answers = [u for u in rec.transcript if u.speaker == "guide"]
+        questions = [u for u in rec.transcript if u.speaker == "questioner"]
+        text = ""
+        for j, (q, a) in enumerate(zip(questions, answers)):
+            text += f"Q: {q.text}\nA: {a.text}\n"
+            s = a.step
+            if s >= len(traj):
+                break
+            nxt = answers[j + 1].step if j + 1 < len(answers) else len(traj) - 1
+            human = tuple(traj[s : max(nxt, s) + 1])
+            here = graph.idx(traj[s])
+            goal, _ = graph.closest(traj[s], game.end_panos)
+            oracle = tuple(graph.shortest_path(traj[s], goal)[: lookahead + 1])
+            heading = game.start_heading if s == 0 else float(graph.heading[graph.idx(traj[s - 1]), here])
+            out.append(
+                NavExample(
+                    "procedural",
+                    game.scan,
+                    game.target,
+                    text,
+                    supervision_path(human, oracle, mode),
+                    heading,
+                    game.end_panos,
+                )
+            )
+    return out, dict(gs.scenes)
+
+
+def cvdn_game_examples(data_dir: Any, scenes: Mapping[str, Scene], exclude: set[str]) -> list[NavExample]:
+    """Target-only examples from the CVDN game definitions (``cvdn/house_target_tuple.json``) of the
+    loaded houses not in ``exclude``: no dialog, the shortest path from the start to the closest goal
+    viewpoint (long trajectories, as the paper's multi-task data), a start heading drawn per game."""
+    from scenarios.scene import load_cvdn_tables
+
+    table = load_cvdn_tables(data_dir)[2]
+    out = []
+    for scan in sorted(set(table) & set(scenes) - exclude):
+        g = scenes[scan].graph
+        for k, row in enumerate(table[scan]):
+            target, start, ends = str(row[0]), str(row[1]), tuple(map(str, row[3]))
+            if start not in g or not all(e in g for e in ends):
+                continue
+            goal, d = g.closest(start, ends)
+            if not np.isfinite(d):
+                continue
+            heading = float(np.random.default_rng([k, len(scan), sum(map(ord, scan))]).uniform(0, 2 * np.pi))
+            out.append(
+                NavExample("cvdn", scan, target, "", tuple(g.shortest_path(start, goal)), heading, ends, k)
+            )
+    return out
+
+
+# ----------------------------------------------------------------------------- simulation
+class Simulator:
+    """GameStates for examples, and the env's navigator observations of them."""
+
+    def __init__(self, scenes: Mapping[str, Scene], features: Any = None):
+        from scenarios.features import SemanticFeatures
+
+        self.scenes = dict(scenes)
+        self.features = features if features is not None else SemanticFeatures(self.scenes)
+        self._configs: dict[tuple[str, str], GameConfig] = {}
+
+    def config(self, scan: str, action_space: str) -> GameConfig:
+        key = (scan, action_space)
+        if key not in self._configs:
+            deg = max(1, self.scenes[scan].graph.max_degree)
+            self._configs[key] = GameConfig(
+                mode="general", action_space=action_space, max_steps=100_000, max_degree=deg
+            )
+        return self._configs[key]
+
+    def state(self, ex: NavExample, action_space: str, goal: str = "path") -> GameState:
+        """A GameState at the example's start; its goal is the path's end (``goal="path"``, for the
+        teacher) or the example's end panoramas (``"end_panos"``)."""
+        scene = self.scenes.get(ex.scan)
+        if scene is None:
+            raise ScenarioError(f"example from {ex.source} in scan {ex.scan!r}: no such scene loaded")
+        ends = (ex.path[-1],) if goal == "path" else ex.end_panos
+        game = Game(
+            f"{ex.source}:{ex.scan}:{ex.inst_idx}", ex.scan, ex.target, ex.path[0], "", ends, ex.heading
+        )
+        return GameState(scene, game, self.config(ex.scan, action_space), self.features)
+
+    def observe(self, st: GameState) -> dict[str, Any]:
+        """The navigator observation the env gives (without the ``tags`` text, see :meth:`tags`)."""
+        return {
+            "observation": self.features.views(st.game.scan, st.viewpoint),
+            "candidates": st.relative_candidates(),
+            "state": np.array([st.steps, st.turns, st.heading, st.elevation], dtype=np.float32),
+            "target": st.game.target,
+            "dialog": st.dialog_text,
+            "action_mask": st.action_mask(),
+        }
+
+
+def teacher_toward(st: GameState, nxt: int) -> int:
+    """The action that brings the navigator toward neighbour ``nxt`` (its own viewpoint: STOP), mirroring
+    :meth:`GameState.oracle_action` for an arbitrary next node."""
+    g = st.graph
+    viewpoint = st.config.action_space == "viewpoint"
+    if nxt == st.pos:
+        return STOP if viewpoint else T_STOP
+    if viewpoint:
+        k = np.flatnonzero(st.candidates() == nxt)
+        if len(k) == 0:
+            raise ScenarioError(f"{st.game.game_id}: {g.ids[nxt]} is not a neighbour of {st.viewpoint}")
+        return 2 + int(k[0])
+    rel = float(wrap_angle(float(g.heading[st.pos, nxt]) - st.heading))
+    if st.forward_target() == nxt:
+        return T_FORWARD
+    if abs(st.elevation) > 1e-6 and abs(rel) <= FORWARD_CONE:
+        return T_DOWN if st.elevation > 0 else T_UP
+    return T_RIGHT if rel > 0 else T_LEFT
+
+
+def _dedup(path: Sequence[str]) -> list[str]:
+    out: list[str] = []
+    for v in path:
+        if not out or out[-1] != v:
+            out.append(v)
+    return out
+
+
+def encoder_inputs(
+    tokenizer: Any, cfg: VisitronConfig, ex_target: str, dialog: str, tags: str, obs: Mapping[str, Any]
+):
+    """(text item, visual tokens) of one dialog state at one observation."""
+    item = build_text(tokenizer, ex_target, dialog, tags_of(tags), cfg.max_text_tokens, cfg.max_tag_tokens)
+    st = obs["state"]
+    return item, visual_tokens(obs["observation"], float(st[2]), float(st[3]), ex_target, cfg.target_channel)
+
+
+def encoder_batch(
+    tokenizer: Any, cfg: VisitronConfig, items: Sequence[tuple], pad_to: int | None = None
+) -> EncoderBatch:
+    """Collate :func:`encoder_inputs` results (text padded to the longest, or ``pad_to``)."""
+    return collate_text([i[0] for i in items], [i[1] for i in items], pad_to=pad_to)
+
+
+def teacher_batch(
+    examples: Sequence[NavExample], sim: Simulator, tokenizer: Any, cfg: VisitronConfig, max_steps: int
+) -> tuple[dict[str, Any], torch.Tensor]:
+    """Teacher-forced batch: follow each example's path (then STOP) in the env's rules, recording the
+    observations and actions. Returns (batch for :meth:`VisitronNavigator.forward`, targets (B, T))."""
+    space = cfg.action_space
+    per_obs: list[list[dict]] = []
+    per_act: list[list[int]] = []
+    enc_items = []
+    for ex in examples:
+        st = sim.state(ex, space)
+        g = st.graph
+        path = [g.idx(v) for v in _dedup(ex.path)]
+        i = 0
+        obs_l: list[dict] = []
+        act_l: list[int] = []
+        for _ in range(max_steps):
+            obs = sim.observe(st)
+            if not obs_l:
+                enc_items.append(
+                    encoder_inputs(tokenizer, cfg, ex.target, ex.dialog, st.tags_by_direction(), obs)
+                )
+            nxt = path[i + 1] if i + 1 < len(path) else st.pos
+            a = teacher_toward(st, nxt)
+            obs_l.append(obs)
+            act_l.append(a)
+            st.apply(a)
+            if st.done:
+                break
+            if st.pos == nxt:
+                i += 1
+        per_obs.append(obs_l)
+        per_act.append(act_l)
+    b = len(examples)
+    n_t = max(len(a) for a in per_act)
+    flat = [o for ol in per_obs for o in ol]
+    k = max(len(o["candidates"]) for o in flat)
+    fs = featurize_steps(flat, space, n_cand=k, use_target=cfg.target_channel)
+    a_dim = fs.mask.shape[1]
+    pano = np.zeros((b, n_t) + fs.pano.shape[1:], dtype=np.float32)
+    cand = np.zeros((b, n_t) + fs.cand.shape[1:], dtype=np.float32)
+    mask = np.zeros((b, n_t, a_dim), dtype=bool)
+    mask[:, :, 0] = True  # padding steps: STOP legal (ignored by the loss)
+    bits = np.zeros((b, n_t, fs.bits.shape[1]), dtype=np.float32)
+    targets = np.full((b, n_t), -100, dtype=np.int64)
+    if space == "viewpoint":
+        prev = np.zeros((b, n_t, cfg.cand_dim), dtype=np.float32)
+    else:
+        prev = np.full((b, n_t), 6, dtype=np.int64)
+    j = 0
+    for bi, acts in enumerate(per_act):
+        n = len(acts)
+        sl = slice(j, j + n)
+        pano[bi, :n], cand[bi, :n], mask[bi, :n], bits[bi, :n] = (
+            fs.pano[sl],
+            fs.cand[sl],
+            fs.mask[sl],
+            fs.bits[sl],
+        )
+        targets[bi, :n] = acts
+        for t in range(1, n):
+            a = acts[t - 1]
+            if space == "viewpoint":
+                prev[bi, t] = fs.cand[j + t - 1, a - 2] if a >= 2 else 0.0
+            else:
+                prev[bi, t] = min(a, 5)
+        j += n
+    batch = {
+        "encoder": encoder_batch(tokenizer, cfg, enc_items),
+        "steps": StepBatch(*(torch.from_numpy(x) for x in (pano, cand, mask, bits))),
+        "prev": torch.from_numpy(prev),
+    }
+    return batch, torch.from_numpy(targets)

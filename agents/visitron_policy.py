@@ -1,0 +1,248 @@
+"""The VISITRON navigator as a batched :class:`gameplay.policy.Policy` (``--navigator visitron:CHECKPOINT``).
+
+Each slot keeps its decoder state and its encoder output; the encoder runs only for the slots whose
+dialog (or target) changed since their last step, in one batch padded to the longest of them, and
+then one decoder step runs for the whole batch. The encoder sees the panorama of the viewpoint where
+the dialog last changed; the decoder sees the current one at every step. ``action_probs`` and
+``peek`` are pure (they only fill the per-slot encoder cache, which depends on the observation alone).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.visitron import (
+    DecoderState,
+    StepBatch,
+    VisitronNavigator,
+    build_text,
+    collate_text,
+    featurize_steps,
+    tags_of,
+    visual_tokens,
+)
+
+__all__ = ["VisitronNavigatorPolicy"]
+
+
+def _as_bool(v: bool | str) -> bool:
+    return v.strip().lower() in ("1", "true", "yes", "on") if isinstance(v, str) else bool(v)
+
+
+@dataclass
+class _Slot:
+    rng: np.random.Generator
+    key: tuple[str, str] | None = None  # (target, dialog) of the cached encoding
+    context: torch.Tensor | None = None  # (S, D) the decoder's projection of the encoder output
+    ctx_mask: torch.Tensor | None = None  # (S,)
+    h: torch.Tensor | None = None  # (D,)
+    c: torch.Tensor | None = None  # (D,)
+    prev: torch.Tensor | None = None  # (F+130,) or () previous action input
+
+
+class VisitronNavigatorPolicy:
+    """A trained VISITRON navigator playing in the env.
+
+    Args:
+        checkpoint: a checkpoint directory (``save_pretrained``); ignored when ``model`` is given.
+        sample: sample actions from the policy (seeded per slot) instead of the argmax.
+        seed_offset: shifts the per-episode random streams (sampling only).
+        bf16: run under bf16 autocast on CPU.
+        reencode_every_step: run the encoder at every step (the naive baseline of the benchmark).
+        model, tokenizer: an in-memory model (training-time validation).
+    """
+
+    def __init__(
+        self,
+        checkpoint: str | Path = "",
+        sample: bool | str = False,
+        seed_offset: int | str = 0,
+        bf16: bool | str = False,
+        reencode_every_step: bool | str = False,
+        model: VisitronNavigator | None = None,
+        tokenizer: Any = None,
+    ):
+        from agents.text import load_tokenizer
+
+        if model is None:
+            if not checkpoint:
+                raise ValueError("visitron navigator: give a checkpoint directory, as visitron:DIR")
+            model = VisitronNavigator.from_pretrained(checkpoint)
+            tokenizer = load_tokenizer(str(checkpoint))
+        elif tokenizer is None:
+            tokenizer = load_tokenizer()
+        self.model = model
+        self.tokenizer = tokenizer
+        self.cfg = model.config
+        self.action_space = self.cfg.action_space
+        self.sample = _as_bool(sample)
+        self.seed_offset = int(seed_offset)
+        self.bf16 = _as_bool(bf16)
+        self.reencode = _as_bool(reencode_every_step)
+        self._slots: dict[int, _Slot] = {}
+
+    # ------------------------------------------------------------------ Policy protocol
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        seeds = list(seeds)
+        if slots is None:
+            self._slots = {}
+            slots = range(len(seeds))
+        slots = list(slots)
+        if len(slots) != len(seeds):
+            raise ValueError(f"reset: {len(seeds)} seeds for {len(slots)} slots")
+        for s, seed in zip(slots, seeds):
+            self._slots[int(s)] = self._new(int(seed))
+
+    def act(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> list[int]:
+        if not observations:
+            return []
+        sl = self._slot_ids(observations, slots)
+        probs, step, out = self._step(observations, sl)
+        if self.sample:
+            actions = [int(self._slot(s).rng.choice(len(p), p=p / p.sum())) for s, p in zip(sl, probs)]
+        else:
+            actions = [int(np.argmax(p)) for p in probs]
+        a = torch.tensor(actions, dtype=torch.long)
+        prev = self.model.next_prev(step, a)
+        for i, s in enumerate(sl):
+            st = self._slot(s)
+            st.h, st.c, st.prev = out.state.h[i], out.state.c[i], prev[i]
+        return actions
+
+    def action_probs(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> np.ndarray:
+        """(B, A) probabilities over the env's navigator actions (ASK and illegal actions 0); pure."""
+        if not observations:
+            return np.zeros((0, 0))
+        return self._step(observations, self._slot_ids(observations, slots))[0]
+
+    def peek(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> list[int]:
+        """The argmax actions, without advancing any state."""
+        return [int(np.argmax(p)) for p in self.action_probs(observations, infos, slots)]
+
+    # ------------------------------------------------------------------ internals
+    def _new(self, seed: int) -> _Slot:
+        return _Slot(rng=np.random.default_rng([7, self.seed_offset & 0xFFFFFFFF, seed & 0xFFFFFFFF]))
+
+    def _slot(self, s: int) -> _Slot:
+        st = self._slots.get(s)
+        if st is None:
+            st = self._slots[s] = self._new(0)
+        return st
+
+    @staticmethod
+    def _slot_ids(observations: Sequence[Any], slots: Sequence[int] | None) -> list[int]:
+        if slots is None:
+            return list(range(len(observations)))
+        sl = [int(s) for s in slots]
+        if len(sl) != len(observations):
+            raise ValueError(f"{len(observations)} observations for {len(sl)} slots")
+        return sl
+
+    def _check(self, obs: Mapping[str, Any]) -> None:
+        n, k = len(obs["action_mask"]), len(obs["candidates"])
+        ok = n == 7 if self.action_space == "turn" else n == k + 2
+        if not ok:
+            other = "viewpoint" if self.action_space == "turn" else "turn"
+            raise ValueError(
+                f"visitron navigator: this checkpoint was trained for the {self.action_space!r} action space, "
+                f"but the env gives {n} navigator actions ({other!r}?): play with --action-space {self.action_space}"
+            )
+        f = np.asarray(obs["observation"]).shape
+        if f != (36, self.cfg.feature_dim):
+            raise ValueError(
+                f"visitron navigator: observation features of shape {f}, the checkpoint expects (36, {self.cfg.feature_dim})"
+            )
+
+    def _autocast(self):
+        return torch.autocast("cpu", dtype=torch.bfloat16) if self.bf16 else contextlib.nullcontext()
+
+    @torch.no_grad()
+    def _encode(self, observations: Sequence[Mapping[str, Any]], sl: list[int]) -> None:
+        """Encode the slots whose (target, dialog) changed; a new episode's decoder starts from [CLS]."""
+        todo = []
+        for i, s in enumerate(sl):
+            o = observations[i]
+            key = (str(o.get("target", "")), str(o.get("dialog", "")))
+            if self.reencode or self._slot(s).key != key:
+                todo.append((i, s, key))
+        if not todo:
+            return
+        cfg = self.cfg
+        items, vis = [], []
+        for i, _, key in todo:
+            o = observations[i]
+            tags = tags_of(str(o.get("tags", "")))
+            items.append(
+                build_text(self.tokenizer, key[0], key[1], tags, cfg.max_text_tokens, cfg.max_tag_tokens)
+            )
+            st = np.asarray(o["state"], dtype=np.float64)
+            vis.append(
+                visual_tokens(o["observation"], float(st[2]), float(st[3]), key[0], cfg.target_channel)
+            )
+        batch = collate_text(items, vis)
+        with self._autocast():
+            enc = self.model.encode(batch)
+            init = self.model.init_state(enc)
+        for j, (_, s, key) in enumerate(todo):
+            st = self._slot(s)
+            m = enc.mask[j]
+            st.key, st.context, st.ctx_mask = key, enc.context[j][m].float(), m[m]
+            if st.h is None:
+                st.h, st.c, st.prev = init.h[j].float(), init.c[j].float(), init.prev[j]
+
+    @torch.no_grad()
+    def _step(self, observations: Sequence[Mapping[str, Any]], sl: list[int]):
+        self.model.eval()
+        for o in observations:
+            self._check(o)
+        self._encode(observations, sl)
+        slots = [self._slot(s) for s in sl]
+        n_s = max(st.context.shape[0] for st in slots)
+        b = len(slots)
+        d = slots[0].context.shape[1]
+        ctx = torch.zeros((b, n_s, d))
+        cmask = torch.zeros((b, n_s), dtype=torch.bool)
+        for i, st in enumerate(slots):
+            n = st.context.shape[0]
+            ctx[i, :n], cmask[i, :n] = st.context, True
+        state = DecoderState(
+            h=torch.stack([st.h for st in slots]),
+            c=torch.stack([st.c for st in slots]),
+            prev=torch.stack([st.prev for st in slots]),
+        )
+        step: StepBatch = featurize_steps(
+            observations, self.action_space, use_target=self.cfg.target_channel
+        ).to_torch()
+        with self._autocast():
+            out = self.model.decode_step(ctx, cmask, step, state)
+        out.state.h, out.state.c = out.state.h.float(), out.state.c.float()
+        probs = torch.softmax(out.logits.float(), dim=-1).numpy().astype(np.float64)
+        probs[~step.mask.numpy()] = 0.0
+        n_act = max(len(o["action_mask"]) for o in observations)
+        full = np.zeros((b, n_act))
+        w = min(n_act, probs.shape[1])
+        full[:, :w] = probs[:, :w]
+        full /= full.sum(axis=1, keepdims=True)
+        return full, step, out

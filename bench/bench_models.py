@@ -1,0 +1,119 @@
+"""The VISITRON navigator's speed (random weights, CPU): teacher-forced training samples/s for the tiny
+(H128 L2) and MiniLM-size (H384 L6) encoders, each next to the naive way (the dialog re-encoded at every
+decoder step, text padded to 256 tokens) measured in the same run; and batched rollout episodes/s
+(32 episodes in lockstep) of the tiny policy in the env, next to a policy that re-encodes every step."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+TARGETS = {
+    "train_tiny_samples_per_s": ">= 50",
+    "train_minilm_samples_per_s": ">= 8",
+    "rollout_tiny_episodes_per_s": ">= 30 (32 episodes in lockstep)",
+}
+TINY = dict(hidden_size=128, num_layers=2, num_heads=2, intermediate_size=512, decoder_hidden=256)
+MINILM = dict(hidden_size=384, num_layers=6, num_heads=12, intermediate_size=1536, decoder_hidden=512)
+
+
+def _train_rate(model, batch, targets, iters: int, naive: bool = False, bf16: bool = False) -> float:
+    import torch
+
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
+    model.train()
+
+    def one() -> None:
+        ctx = torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else torch.autocast("cpu", enabled=False)
+        with ctx:
+            loss = model(batch, targets, reencode_every_step=naive)["loss"]
+        opt.zero_grad()
+        loss.float().backward()
+        opt.step()
+
+    one()  # warm-up
+    t = time.perf_counter()
+    for _ in range(iters):
+        one()
+    return iters * targets.shape[0] / (time.perf_counter() - t)
+
+
+def _padded(batch: dict, n: int) -> dict:
+    """The encoder text padded to ``n`` tokens (the naive fixed-length input)."""
+    import torch
+
+    from agents.visitron import SEG_PAD, EncoderBatch
+
+    e = batch["encoder"]
+    pad = n - e.input_ids.shape[1]
+    if pad <= 0:
+        return batch
+    z = lambda x, v: torch.cat([x, torch.full((x.shape[0], pad), v, dtype=x.dtype)], dim=1)  # noqa: E731
+    enc = EncoderBatch(
+        z(e.input_ids, 0), z(e.token_type_ids, 0), z(e.segments, SEG_PAD), z(e.attention_mask, 0), e.visual
+    )
+    return {**batch, "encoder": enc}
+
+
+def run() -> dict:
+    import torch
+
+    from agents.baselines import TemplateGuide, TemplateQuestioner
+    from agents.text import load_tokenizer
+    from agents.visitron import VisitronConfig, build_model
+    from agents.visitron_data import Simulator, procedural_examples, teacher_batch
+    from agents.visitron_policy import VisitronNavigatorPolicy
+    from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
+    from scenarios.sets import load_game_set
+
+    torch.manual_seed(0)
+    if os.environ.get("BENCH_THREADS"):
+        torch.set_num_threads(int(os.environ["BENCH_THREADS"]))  # 1 is faster on a loaded machine
+    tok = load_tokenizer()
+    examples, scenes = procedural_examples(4, 11, "mixed")
+    sim = Simulator(scenes)
+    out: dict = {"threads": torch.get_num_threads(), "load_avg_1min": round(os.getloadavg()[0], 2)}
+    for name, sizes, bs, iters, naive_bs in (("tiny", TINY, 32, 4, 16), ("minilm", MINILM, 32, 2, 4)):
+        model = build_model(VisitronConfig(**sizes), tok)
+        batch, targets = teacher_batch(examples[:bs], sim, tok, model.config, max_steps=20)
+        out[f"train_{name}_samples_per_s"] = round(_train_rate(model, batch, targets, iters), 1)
+        out[f"train_{name}_bf16_samples_per_s"] = round(
+            _train_rate(model, batch, targets, iters, bf16=True), 1
+        )
+        nb, nt = teacher_batch(examples[:naive_bs], sim, tok, model.config, max_steps=20)
+        out[f"train_{name}_naive_samples_per_s"] = round(
+            _train_rate(model, _padded(nb, 256), nt, 1, naive=True), 2
+        )
+        out[f"train_{name}_tokens_text"] = int(batch["encoder"].input_ids.shape[1])
+        out[f"train_{name}_decoder_steps"] = int(targets.shape[1])
+        print(name, {k: v for k, v in out.items() if name in k}, flush=True)
+    # rollout: 32 episodes of the tiny policy on procedural games (general mode: it never asks)
+    model = build_model(VisitronConfig(**TINY), tok)
+    with tempfile.TemporaryDirectory() as d:
+        model.save_pretrained(d, tok)
+        gs = load_game_set("procedural:4:11")
+        eps = [(k % len(gs), k) for k in range(32)]
+        for label, kw in (
+            ("rollout_tiny_episodes_per_s", {}),
+            ("rollout_tiny_naive_episodes_per_s", {"reencode_every_step": True}),
+        ):
+            pol = VisitronNavigatorPolicy(d, **kw)
+            lineup = {"navigator": pol, "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
+            runner = BatchRunner(lambda: raw_env(games=gs, max_steps=20), lineup, batch_size=32)
+            runner.run(eps[:4])  # warm-up
+            t = time.perf_counter()
+            recs = runner.run(eps)
+            out[label] = round(len(recs) / (time.perf_counter() - t), 1)
+        out["rollout_mean_steps"] = round(sum(r.metrics["steps"] for r in recs) / len(recs), 1)
+    out["targets"] = TARGETS
+    return out
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(run(), indent=2))

@@ -1,0 +1,218 @@
+"""The VISITRON navigator: input building, training, checkpoints, the policy in the env, evaluation."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+torch = pytest.importorskip("torch")
+pytest.importorskip("transformers")
+
+from agents.text import load_tokenizer, minilm_path  # noqa: E402
+from agents.visitron import (  # noqa: E402
+    SEG_ANSWER,
+    SEG_QUESTION,
+    SEG_TAG,
+    SEG_VISUAL,
+    CheckpointError,
+    VisitronConfig,
+    VisitronNavigator,
+    build_model,
+    build_text,
+)
+from agents.visitron_data import Simulator, procedural_examples, teacher_batch  # noqa: E402
+
+torch.set_num_threads(1)  # tiny models: one thread is fastest, and robust on a loaded machine
+pytestmark = pytest.mark.skipif(minilm_path() is None, reason="the MiniLM tokenizer package is not installed")
+
+TINY = dict(
+    hidden_size=32, num_layers=1, num_heads=2, intermediate_size=64, decoder_hidden=64, action_embed=16
+)
+
+
+@pytest.fixture(scope="module")
+def tok():
+    return load_tokenizer()
+
+
+@pytest.fixture(scope="module")
+def proc():
+    """Scripted dialogs on two procedural houses and a simulator over them."""
+    examples, scenes = procedural_examples(2, 7, "mixed")
+    return examples, Simulator(scenes)
+
+
+def _model(tok, space: str = "viewpoint", seed: int = 0) -> VisitronNavigator:
+    torch.manual_seed(seed)
+    return build_model(VisitronConfig(action_space=space, **TINY), tok)
+
+
+def test_text_input_cuts_oldest_turns_and_marks_segments(tok):
+    dialog = "".join(f"Q: question number {k} here\nA: answer number {k} there\n" for k in range(30))
+    ids, types, segs = build_text(tok, "plant", dialog, ["sofa", "tv"], max_text_tokens=40, max_tag_tokens=8)
+    toks = tok.convert_ids_to_tokens(ids)
+    assert toks[:3] == ["[CLS]", "[TAR]", "plant"]
+    assert "29" in toks and "0" not in toks  # newest turn kept, oldest dropped
+    first_sep = toks.index("[SEP]")
+    assert first_sep < 40 and toks[-1] == "[SEP]"
+    assert [toks[i] for i, s in enumerate(segs) if s == SEG_TAG] == ["sofa", "tv"]
+    assert SEG_QUESTION in segs and SEG_ANSWER in segs
+    assert types[: first_sep + 1] == [0] * (first_sep + 1) and set(types[first_sep + 1 :]) == {1}
+    assert {"[NAV]", "[GUI]"} <= set(toks)
+
+
+def test_small_training_run_lowers_loss(tok, proc):
+    examples, sim = proc
+    for space in ("viewpoint", "turn"):
+        model = _model(tok, space)
+        opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
+        batch, targets = teacher_batch(examples[:16], sim, tok, model.config, max_steps=30)
+        losses = []
+        for _ in range(25):
+            out = model(batch, targets)
+            opt.zero_grad()
+            out["loss"].backward()
+            opt.step()
+            losses.append(float(out["loss"].detach()))
+        assert losses[-1] < 0.7 * losses[0], (space, losses)
+        assert out["attended"].shape[:2] == targets.shape  # (B, T, D) per-step attended state
+
+
+def test_encoder_output_exposes_token_segments(tok, proc):
+    examples, sim = proc
+    model = _model(tok)
+    batch, _ = teacher_batch(examples[:3], sim, tok, model.config, max_steps=5)
+    enc = model.encode(batch["encoder"])
+    assert enc.hidden.shape[:2] == enc.segments.shape == enc.mask.shape
+    assert (enc.segments == SEG_VISUAL).sum(dim=1).tolist() == [36, 36, 36]
+    assert enc.cls.shape == (3, model.config.hidden_size)
+
+
+def test_checkpoint_roundtrip_and_mismatched_config(tok, proc, tmp_path):
+    examples, sim = proc
+    model = _model(tok).eval()
+    path = model.save_pretrained(tmp_path / "ckpt", tok)
+    assert (path / "model.safetensors").is_file() and (path / "tokenizer.json").is_file()
+    loaded = VisitronNavigator.from_pretrained(path).eval()
+    batch, targets = teacher_batch(examples[:4], sim, tok, model.config, max_steps=10)
+    with torch.no_grad():
+        a, b = model(batch)["logits"], loaded(batch)["logits"]
+    assert torch.equal(a, b)
+    bigger = dataclasses.replace(model.config, hidden_size=64)
+    with pytest.raises(CheckpointError, match="hidden_size"):
+        VisitronNavigator.from_pretrained(path, config=bigger)
+    cfg = json.loads((path / "config.json").read_text())
+    cfg["config"]["decoder_hidden"] = 32
+    (path / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(CheckpointError, match="does not match|do not fit"):
+        VisitronNavigator.from_pretrained(path)
+    with pytest.raises(CheckpointError, match="not a VISITRON checkpoint"):
+        VisitronNavigator.from_pretrained(tmp_path)
+
+
+@pytest.mark.parametrize("space", ["viewpoint", "turn"])
+def test_policy_plays_in_env(tok, tmp_path, space):
+    from agents.visitron_policy import VisitronNavigatorPolicy
+    from gameplay.env import env
+    from gameplay.play import play_episode
+    from gameplay.policy import make_lineup
+
+    _model(tok, space).save_pretrained(tmp_path / space, tok)
+    lineup = make_lineup(f"visitron:{tmp_path / space}", "template", "template")
+    assert isinstance(lineup["navigator"], VisitronNavigatorPolicy)
+    e = env(games="procedural:1", mode="regular", action_space=space, max_steps=12)
+    rec = play_episode(e, lineup, seed=3, game=0)
+    assert rec.metrics["steps"] >= 1 and rec.ask_steps[0] == 0  # regular mode: the dialog changed mid-episode
+    again = play_episode(e, lineup, seed=3, game=0)
+    assert again.trajectory == rec.trajectory
+
+    # action_probs / peek are pure and agree with act
+    nav = lineup["navigator"]
+    e.reset(seed=5, options={"game": 0})
+    nav.reset([5])
+    for _ in range(4):
+        while e.agent_selection != "navigator":
+            e.step(lineup[e.agent_selection].act([e.observe(e.agent_selection)])[0])
+        obs = e.observe("navigator")
+        p = nav.action_probs([obs])
+        assert p.shape == (1, len(obs["action_mask"])) and abs(p.sum() - 1) < 1e-6
+        assert p[0, 1 if space == "viewpoint" else 6] == 0.0 and np.all(p[0][obs["action_mask"] == 0] == 0)
+        peeked = nav.peek([obs])
+        assert nav.peek([obs]) == peeked and nav.act([obs]) == peeked
+        e.step(peeked[0])
+        if e.unwrapped.state.done:
+            break
+
+
+def test_policy_rejects_the_wrong_action_space(tok, tmp_path):
+    from agents.visitron_policy import VisitronNavigatorPolicy
+    from gameplay.env import raw_env
+
+    _model(tok, "turn").save_pretrained(tmp_path / "t", tok)
+    pol = VisitronNavigatorPolicy(str(tmp_path / "t"))
+    e = raw_env(games="procedural:1", action_space="viewpoint")
+    e.reset(seed=0)
+    with pytest.raises(ValueError, match="action space"):
+        pol.act([e.observe("navigator")])
+
+
+def test_eval_predictions_score_the_same(tok, tmp_path, data_dir, capsys):
+    from agents.eval_navigator import main
+    from gameplay.score import score_predictions
+
+    raw = json.loads((data_dir / "ndh" / "val_seen.json").read_text())
+    scans = sorted({r["scan"] for r in raw})[:2]
+    sub = tmp_path / "ndh_small.json"
+    chosen = [r for r in raw if r["scan"] in scans][:12]
+    sub.write_text(json.dumps(chosen))
+    ckpt = _model(tok).save_pretrained(tmp_path / "ckpt", tok)
+    for path_type in ("planner_path", "trusted_path"):
+        preds = tmp_path / f"pred_{path_type}.json"
+        args = argparse.Namespace(
+            checkpoint=str(ckpt),
+            ndh=str(sub),
+            data=str(data_dir),
+            path_type=path_type,
+            predictions=str(preds),
+            batch_size=5,
+        )
+        assert main(args) == 0
+        printed = json.loads(capsys.readouterr().out)
+        scored, _ = score_predictions(sub, str(preds), data_dir, path_type)
+        assert printed == scored and printed["instances"] == len(chosen)
+        assert {"gp", "spl", "sr", "ndtw"} <= set(printed)
+
+
+def test_train_command_runs_validates_and_resumes(tmp_path, data_dir):
+    from agents.train_navigator import NavigatorTrainConfig, train
+
+    cfg = NavigatorTrainConfig(
+        **TINY,
+        iters=6,
+        batch_size=8,
+        val_every=3,
+        r2r="",
+        procedural_houses=1,
+        procedural_weight=0.3,
+        threads=0,
+    )
+    out = tmp_path / "run"
+    s = train(cfg, data_dir, out, quiet=True)
+    assert s["iters"] == 6 and (out / "best" / "model.safetensors").is_file()
+    assert (out / "last" / "trainer_state.pt").is_file() and (out / "splits" / "ndh_test.json").is_file()
+    test_scans = {r["scan"] for r in json.loads((out / "splits" / "ndh_test.json").read_text())}
+    train_scans = {r["scan"] for r in json.loads((out / "splits" / "ndh_train.json").read_text())}
+    assert test_scans and not (test_scans & train_scans)
+    rows = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["iter"] for r in rows] == [3, 6] and "val_gp" in rows[0]
+    s2 = train(dataclasses.replace(cfg, iters=9), data_dir, out, quiet=True)  # resumes at 6
+    assert s2["iters"] == 9
+    rows = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["iter"] for r in rows] == [3, 6, 9]

@@ -38,7 +38,11 @@ def field_docs(cls: type) -> dict[str, str]:
     docs = {}
     for a, b in zip(body, body[1:]):
         if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name):
-            if isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str):
+            if (
+                isinstance(b, ast.Expr)
+                and isinstance(b.value, ast.Constant)
+                and isinstance(b.value.value, str)
+            ):
                 docs[a.target.id] = " ".join(b.value.value.split())
     return docs
 
@@ -49,8 +53,12 @@ def describe_config(cls: type) -> str:
     hints = typing.get_type_hints(cls)
     lines = [f"{cls.__name__} fields (YAML keys or --set KEY=VALUE):"]
     for f in dataclasses.fields(cls):
-        default = f.default if f.default is not dataclasses.MISSING else (
-            f.default_factory() if f.default_factory is not dataclasses.MISSING else "(required)"  # type: ignore[misc]
+        default = (
+            f.default
+            if f.default is not dataclasses.MISSING
+            else (
+                f.default_factory() if f.default_factory is not dataclasses.MISSING else "(required)"  # type: ignore[misc]
+            )
         )
         t = getattr(hints.get(f.name), "__name__", str(hints.get(f.name)))
         lines.append(f"  {f.name} ({t}, default {default!r})")
@@ -91,7 +99,9 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
     return value
 
 
-def load_config(cls: type[C], path: str | Path | None = None, overrides: list[str] | None = None, **extra: Any) -> C:
+def load_config(
+    cls: type[C], path: str | Path | None = None, overrides: list[str] | None = None, **extra: Any
+) -> C:
     """Build ``cls`` from a YAML file, then ``KEY=VALUE`` overrides, then keyword arguments (non-None).
 
     An unknown key or a value of the wrong type is a :class:`ScenarioError` naming the file and key.

@@ -121,14 +121,20 @@ def run() -> dict:
     out["plain_python_graph_moves_per_s"] = round(floor)
     out["raw_env_agent_steps_per_s"] = round(raw)
     out["env()_agent_steps_per_s"] = round(wrapped)
-    out["pettingzoo_performance_benchmark_raw_turns_per_s"] = round(_pettingzoo_benchmark(raw_env(games=GAMES)))
+    out["pettingzoo_performance_benchmark_raw_turns_per_s"] = round(
+        _pettingzoo_benchmark(raw_env(games=GAMES))
+    )
     out["pettingzoo_performance_benchmark_env()_turns_per_s"] = round(_pettingzoo_benchmark(env(games=GAMES)))
     out["wrapped_over_raw"] = round(wrapped / raw, 2)
-    out["targets"] = "raw >= 150k agent-steps/s, env() >= 35k, scripted >= 1000 episodes/s, batched B=64 >= 10x plain"
+    out["targets"] = (
+        "raw >= 150k agent-steps/s, env() >= 35k, scripted >= 1000 episodes/s, batched B=64 >= 10x plain"
+    )
 
     rules = {"mode": "regular", "ask_every": 4, "max_steps": 20}  # 20 navigator steps, 5 exchanges
     scripted = {"navigator": _Walker(), "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
-    out["scripted_episodes_per_s (20 steps, 5 exchanges)"] = round(_episodes_per_s(scripted, rules, 1000, None))
+    out["scripted_episodes_per_s (20 steps, 5 exchanges)"] = round(
+        _episodes_per_s(scripted, rules, 1000, None)
+    )
     costly = {k: _FixedCost(v) for k, v in scripted.items()}
     plain = _episodes_per_s(costly, rules, 64, None)
     batched = _episodes_per_s(costly, rules, 640, 64)

@@ -22,7 +22,7 @@ def _networkx_load(paths: list[Path]) -> None:
     for p in paths:  # as in the R2R/CVDN code's load_nav_graphs + dijkstra
         data = json.loads(p.read_text())
         g = nx.Graph()
-        for i, item in enumerate(data):
+        for item in data:
             if item["included"]:
                 for j, conn in enumerate(item["unobstructed"]):
                     if conn and data[j]["included"]:

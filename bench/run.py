@@ -21,7 +21,9 @@ def main() -> None:
     p.add_argument("--out", default="bench/results.json")
     p.add_argument("--only", nargs="*", default=None, help="suite names (e.g. bench_scenarios)")
     args = p.parse_args()
-    results: dict = {"machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine()}}
+    results: dict = {
+        "machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine()}
+    }
     for name in SUITES:
         if args.only and name.split(".")[-1] not in args.only:
             continue

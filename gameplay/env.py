@@ -28,8 +28,8 @@ from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 
 from gameplay.render import render_ansi, render_rgb
-from gameplay.wrappers import FastAssertOutOfBounds, FastOrderEnforcing
 from gameplay.state import AGENTS, GameConfig, GameState, GameTables, IllegalActionError
+from gameplay.wrappers import FastAssertOutOfBounds, FastOrderEnforcing
 from scenarios.sets import GameSet, load_game_set
 
 __all__ = ["env", "raw_env", "IllegalActionError", "TerminateIllegal", "DEFAULT_GAMES"]
@@ -64,7 +64,11 @@ class raw_env(AECEnv):
         **rules: fields of :class:`~gameplay.state.GameConfig` (mode, action_space, lookahead, ...).
     """
 
-    metadata = {"render_modes": ["human", "ansi", "rgb_array"], "name": "cvdn_gameplay_v0", "is_parallelizable": False}
+    metadata = {
+        "render_modes": ["human", "ansi", "rgb_array"],
+        "name": "cvdn_gameplay_v0",
+        "is_parallelizable": False,
+    }
 
     def __init__(
         self,
@@ -77,7 +81,9 @@ class raw_env(AECEnv):
         super().__init__()
         unknown = set(rules) - {f.name for f in fields(GameConfig)}
         if unknown:
-            raise TypeError(f"unknown game option(s) {sorted(unknown)}; valid: {sorted(GameConfig.field_names())}")
+            raise TypeError(
+                f"unknown game option(s) {sorted(unknown)}; valid: {sorted(GameConfig.field_names())}"
+            )
         self.games = load_game_set(games, data_dir) if isinstance(games, str) else games
         if not len(self.games):
             raise ValueError(f"game set {self.games.spec!r} has no games")
@@ -89,7 +95,9 @@ class raw_env(AECEnv):
             features = SemanticFeatures(self.games.scenes)
         self.features = features
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, not {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, not {render_mode!r}"
+            )
         self.render_mode = render_mode
         self.possible_agents = list(AGENTS)
         self._obs_spaces = self._make_observation_spaces()
@@ -202,7 +210,11 @@ class raw_env(AECEnv):
         key = (st.game.scan, st.pos, st.heading, st.elevation)
         cached = self._cache.get(key)
         if cached is None:
-            cached = (st.relative_candidates(), st.tags_by_direction(), self.features.views(st.game.scan, st.viewpoint))
+            cached = (
+                st.relative_candidates(),
+                st.tags_by_direction(),
+                self.features.views(st.game.scan, st.viewpoint),
+            )
             cached[0].flags.writeable = False
             if len(self._cache) > 50_000:
                 self._cache.clear()
@@ -248,7 +260,9 @@ class raw_env(AECEnv):
         if self.render_mode is None:
             import gymnasium
 
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi' or 'rgb_array'")
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='ansi' or 'rgb_array'"
+            )
             return None
         if self.state is None:
             raise RuntimeError("render() before reset()")

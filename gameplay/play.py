@@ -18,7 +18,9 @@ __all__ = ["play_episode", "BatchRunner", "Episode", "reset_policies"]
 Episode = tuple[int, int]
 
 
-def reset_policies(policies: Mapping[str, Any], seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+def reset_policies(
+    policies: Mapping[str, Any], seeds: Sequence[int], slots: Sequence[int] | None = None
+) -> None:
     """Reset each distinct policy object once (one object may play several roles)."""
     seen: set[int] = set()
     for p in policies.values():
@@ -27,7 +29,9 @@ def reset_policies(policies: Mapping[str, Any], seeds: Sequence[int], slots: Seq
             p.reset(seeds, slots)
 
 
-def play_episode(env: Any, policies: Mapping[str, Any], seed: int, game: int | str | None = None) -> EpisodeRecord:
+def play_episode(
+    env: Any, policies: Mapping[str, Any], seed: int, game: int | str | None = None
+) -> EpisodeRecord:
     """Play one episode of ``env`` with one policy per agent; returns its record."""
     env.reset(seed=seed, options=None if game is None else {"game": game})
     reset_policies(policies, [seed])

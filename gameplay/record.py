@@ -4,10 +4,10 @@ metrics), serialisable to one JSON line, plus the game-play metrics computed fro
 from __future__ import annotations
 
 import json
-
-import numpy as np
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+
+import numpy as np
 
 from gameplay import metrics as M
 from scenarios.graph import NavGraph
@@ -71,7 +71,10 @@ def format_transcript(rec: EpisodeRecord) -> str:
 
 
 def gameplay_metrics(
-    graph: NavGraph, trajectory: Sequence[str] | Sequence[int], end_panos: Sequence[str] | Sequence[int], radius: float = 3.0
+    graph: NavGraph,
+    trajectory: Sequence[str] | Sequence[int],
+    end_panos: Sequence[str] | Sequence[int],
+    radius: float = 3.0,
 ) -> dict[str, float]:
     """Game-play metrics against the goal region, as CVDN games define it.
 

@@ -86,7 +86,9 @@ class GameConfig:
         if self.mode not in (REGULAR, GENERAL):
             raise ValueError(f"GameConfig.mode must be 'regular' or 'general', not {self.mode!r}")
         if self.action_space not in (VIEWPOINT, TURN):
-            raise ValueError(f"GameConfig.action_space must be 'viewpoint' or 'turn', not {self.action_space!r}")
+            raise ValueError(
+                f"GameConfig.action_space must be 'viewpoint' or 'turn', not {self.action_space!r}"
+            )
         if self.max_steps is None:  # RMM plays 80 low-level actions; 40 viewpoint moves cover CVDN paths
             object.__setattr__(self, "max_steps", 40 if self.action_space == VIEWPOINT else 80)
         for name in ("lookahead", "ask_every", "max_turns", "max_steps", "max_degree"):
@@ -150,7 +152,12 @@ class GameState:
     whichever agent ``current`` names, until ``done``; ``reset()`` replays the same game."""
 
     def __init__(
-        self, scene: Scene, game: Game, config: GameConfig, features: Any = None, tables: GameTables | None = None
+        self,
+        scene: Scene,
+        game: Game,
+        config: GameConfig,
+        features: Any = None,
+        tables: GameTables | None = None,
     ):
         self.scene = scene
         self.graph = scene.graph
@@ -159,7 +166,12 @@ class GameState:
         self.features = features
         t = tables if tables is not None else GameTables(scene, game, config)
         self.tables = t
-        self.goal_idx, self.goal_dist, self.goal_near, self.in_goal = t.goal_idx, t.goal_dist, t.goal_near, t.in_goal
+        self.goal_idx, self.goal_dist, self.goal_near, self.in_goal = (
+            t.goal_idx,
+            t.goal_dist,
+            t.goal_near,
+            t.in_goal,
+        )
         self.start = t.start
         self._masks, self._oracle = t.masks, t.oracle
         self.reset()
@@ -266,7 +278,9 @@ class GameState:
         elif turns_to:
             here = self.goal_dist[self.pos]
             closer = [n for n in turns_to if self.goal_dist[n] < here - 1e-9] or list(turns_to)
-            t = turns_to[min(closer, key=lambda n: (g.dist[self.pos, n] + self.goal_dist[n], abs(turns_to[n])))]
+            t = turns_to[
+                min(closer, key=lambda n: (g.dist[self.pos, n] + self.goal_dist[n], abs(turns_to[n])))
+            ]
         else:
             return T_STOP
         return T_FORWARD if t == 0 else (T_RIGHT if t > 0 else T_LEFT)
@@ -306,14 +320,18 @@ class GameState:
 
     def _utterance(self, agent: str, action: Any) -> str:
         if not isinstance(action, str):
-            raise IllegalActionError(f"{agent}: expected a text action (str), got {type(action).__name__} {action!r}")
+            raise IllegalActionError(
+                f"{agent}: expected a text action (str), got {type(action).__name__} {action!r}"
+            )
         if len(action) > self.config.max_utterance:
             raise IllegalActionError(
                 f"{agent}: utterance of {len(action)} characters exceeds max_utterance={self.config.max_utterance}"
             )
         bad = {c for c in action if c not in _PRINTABLE}
         if bad:
-            raise IllegalActionError(f"{agent}: utterance contains non-printable characters {sorted(bad)!r}: {action!r}")
+            raise IllegalActionError(
+                f"{agent}: utterance contains non-printable characters {sorted(bad)!r}: {action!r}"
+            )
         return action
 
     def _navigate(self, action: Any) -> float:
@@ -323,7 +341,9 @@ class GameState:
         except (TypeError, ValueError):
             raise IllegalActionError(f"navigator: expected an integer action, got {action!r}") from None
         if not (0 <= a < cfg.n_actions) or not self.action_mask()[a]:
-            raise IllegalActionError(f"navigator: action {action!r} ({self.action_name(a)}) is not legal here")
+            raise IllegalActionError(
+                f"navigator: action {action!r} ({self.action_name(a)}) is not legal here"
+            )
         stop, ask = (STOP, ASK) if cfg.action_space == VIEWPOINT else (T_STOP, T_ASK)
         if a == stop:
             bonus = cfg.success_bonus if self.goal_dist[self.pos] < cfg.success_radius else 0.0
@@ -357,7 +377,11 @@ class GameState:
 
     def _maybe_auto_ask(self) -> None:
         """Regular game-play: the env starts an exchange every ``ask_every`` steps, including step 0."""
-        if self.config.mode == REGULAR and self.steps % self.config.ask_every == 0 and self.asked_at_step != self.steps:
+        if (
+            self.config.mode == REGULAR
+            and self.steps % self.config.ask_every == 0
+            and self.asked_at_step != self.steps
+        ):
             self._start_exchange()
 
     def _start_exchange(self) -> float:
@@ -469,7 +493,11 @@ class GameState:
         if a == ASK:
             return "ASK"
         cand = self.candidates()
-        return f"move to {self.graph.ids[cand[a - 2]]}" if 2 <= a < 2 + len(cand) else f"candidate {a - 2} (none)"
+        return (
+            f"move to {self.graph.ids[cand[a - 2]]}"
+            if 2 <= a < 2 + len(cand)
+            else f"candidate {a - 2} (none)"
+        )
 
     # ------------------------------------------------------------------ results
     def record(self, seed: int | None = None) -> EpisodeRecord:

@@ -64,7 +64,11 @@ class NavGraph:
         pairs = {(min(i, j), max(i, j)) for i, j in edges if i != j}
         e = np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2)
         self.edges = e
-        w = np.linalg.norm(self.positions[e[:, 0]] - self.positions[e[:, 1]], axis=1) if len(e) else np.zeros(0)
+        w = (
+            np.linalg.norm(self.positions[e[:, 0]] - self.positions[e[:, 1]], axis=1)
+            if len(e)
+            else np.zeros(0)
+        )
         # csgraph treats explicit zeros as missing edges: keep coincident viewpoints connected.
         w = np.maximum(w, 1e-9)
         rows = np.concatenate([e[:, 0], e[:, 1]])
@@ -234,7 +238,12 @@ def _parse_records(records: object, path: str) -> tuple[list[str], np.ndarray, l
     np.fill_diagonal(vis, False)
     edges = [tuple(e) for e in np.argwhere(np.triu(un)).tolist()]
     vis_lists = [np.flatnonzero(row).tolist() for row in vis]
-    return [all_ids[k] for k in keep], np.array(poses, dtype=np.float64).reshape(-1, 3)[keep], edges, vis_lists
+    return (
+        [all_ids[k] for k in keep],
+        np.array(poses, dtype=np.float64).reshape(-1, 3)[keep],
+        edges,
+        vis_lists,
+    )
 
 
 def load_connectivity(path: str | Path, name: str | None = None) -> tuple[NavGraph, list[list[int]]]:

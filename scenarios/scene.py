@@ -121,7 +121,9 @@ class Scene:
 
     def __post_init__(self) -> None:
         if len(self.view_tags) != len(self.graph):
-            raise ScenarioError(f"scene {self.name}: view_tags has {len(self.view_tags)} rows, graph {len(self.graph)}")
+            raise ScenarioError(
+                f"scene {self.name}: view_tags has {len(self.view_tags)} rows, graph {len(self.graph)}"
+            )
 
     # ---------------------------------------------------------------- rooms
     def region(self, viewpoint: str) -> str | None:
@@ -197,7 +199,10 @@ def load_cvdn_tables(data_dir: str | Path) -> tuple[dict, dict, dict]:
 
 
 def _real_view_tags(
-    graph: NavGraph, visible: list[list[int]], region_of: dict[str, str], region_objects: dict[str, tuple[str, ...]]
+    graph: NavGraph,
+    visible: list[list[int]],
+    region_of: dict[str, str],
+    region_objects: dict[str, tuple[str, ...]],
 ) -> list[list[tuple[str, ...]]]:
     """What each view sees in a real house: its own region's objects in every horizon view, plus the
     objects of the regions of the viewpoints marked ``visible`` in the view's direction."""
@@ -211,7 +216,9 @@ def _real_view_tags(
             r = region_of.get(graph.ids[j])
             if r is None:
                 continue
-            views[view_index(float(graph.heading[i, j]), float(graph.elevation[i, j]))].update(region_objects.get(r, ()))
+            views[view_index(float(graph.heading[i, j]), float(graph.elevation[i, j]))].update(
+                region_objects.get(r, ())
+            )
         out.append([tuple(sorted(v)) for v in views])
     return out
 
@@ -220,20 +227,26 @@ def load_matterport_scene(data_dir: str | Path, scan: str, with_games: bool = Tr
     """A real house: ``matterport/connectivity/<scan>_connectivity.json`` plus CVDN's regions, objects
     and game definitions from ``cvdn/`` under ``data_dir``."""
     data_dir = Path(data_dir)
-    graph, visible = load_connectivity(data_dir / "matterport" / "connectivity" / f"{scan}_connectivity.json", scan)
+    graph, visible = load_connectivity(
+        data_dir / "matterport" / "connectivity" / f"{scan}_connectivity.json", scan
+    )
     reg2pano, obj2reg, targets = load_cvdn_tables(data_dir)
     cvdn = data_dir / "cvdn"
     region_of: dict[str, str] = {}
     for r, panos in (reg2pano.get(scan) or {}).items():
         if not isinstance(panos, list):
-            raise DataFileError(cvdn / CVDN_FILES[0], f"scan {scan}, region {r}: expected a list of panoramas")
+            raise DataFileError(
+                cvdn / CVDN_FILES[0], f"scan {scan}, region {r}: expected a list of panoramas"
+            )
         for p in panos:
             if p in graph:
                 region_of[p] = str(r)
     objs: dict[str, set[str]] = {}
     for obj, regions in (obj2reg.get(scan) or {}).items():
         if not isinstance(regions, list):
-            raise DataFileError(cvdn / CVDN_FILES[1], f"scan {scan}, object {obj}: expected a list of region ids")
+            raise DataFileError(
+                cvdn / CVDN_FILES[1], f"scan {scan}, object {obj}: expected a list of region ids"
+            )
         for r in regions:
             objs.setdefault(str(r), set()).add(obj)
     region_objects = {r: tuple(sorted(o)) for r, o in objs.items()}
@@ -260,7 +273,9 @@ def _cvdn_games(scan: str, rows: list, graph: NavGraph, path: Path) -> list[Game
     for k, row in enumerate(rows):
         where = f"scan {scan}, game {k}"
         if not (isinstance(row, list) and len(row) >= 4 and isinstance(row[3], list)):
-            raise DataFileError(path, f"{where}: expected [target, start_pano, end_region, end_panos, hop_counts]")
+            raise DataFileError(
+                path, f"{where}: expected [target, start_pano, end_region, end_panos, hop_counts]"
+            )
         target, start, region, ends = str(row[0]), str(row[1]), str(row[2]), tuple(map(str, row[3]))
         for v in (start, *ends):
             if v not in graph:

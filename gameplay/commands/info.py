@@ -11,7 +11,11 @@ from scenarios.sets import load_game_set
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("info", help="summarise the houses and games of a game set")
-    p.add_argument("--games", default="procedural:1", help="game set (procedural:N[:SEED], cvdn[:SCANS], ndh:FILE, r2r:FILE)")
+    p.add_argument(
+        "--games",
+        default="procedural:1",
+        help="game set (procedural:N[:SEED], cvdn[:SCANS], ndh:FILE, r2r:FILE)",
+    )
     p.add_argument("--data", default=None, help="data directory (laid out as ../shared/data)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=run)
@@ -27,7 +31,9 @@ def summarise(spec: str, data_dir: str | None) -> list[dict]:
         example = next((g for g in gs.games if g.scan == scene.name), None)
         if example is not None:
             d = scene.graph.closest(example.start, example.end_panos)[1]
-            s["example_game"] = f"{example.hint} Start in {scene.room_name(example.start)}, {d:.1f} m from the goal region."
+            s["example_game"] = (
+                f"{example.hint} Start in {scene.room_name(example.start)}, {d:.1f} m from the goal region."
+            )
         out.append(s)
     return out
 

@@ -21,9 +21,20 @@ SUMMARY_KEYS = ("gp", "spl", "sr", "osr", "ndtw", "questions", "steps")
 
 def add_game_options(p: argparse.ArgumentParser) -> None:
     """Options shared by commands that set up games (play, eval)."""
-    p.add_argument("--games", default="procedural:20", help="game set: procedural:N[:SEED], cvdn[:SCANS], ndh:FILE, r2r:FILE")
-    p.add_argument("--data", default=None, help="data directory (laid out as ../shared/data); needed for real houses")
-    p.add_argument("--mode", choices=["regular", "general"], default="general", help="regular: ask every --ask-every steps (RMM); general: the navigator decides")
+    p.add_argument(
+        "--games",
+        default="procedural:20",
+        help="game set: procedural:N[:SEED], cvdn[:SCANS], ndh:FILE, r2r:FILE",
+    )
+    p.add_argument(
+        "--data", default=None, help="data directory (laid out as ../shared/data); needed for real houses"
+    )
+    p.add_argument(
+        "--mode",
+        choices=["regular", "general"],
+        default="general",
+        help="regular: ask every --ask-every steps (RMM); general: the navigator decides",
+    )
     p.add_argument("--action-space", choices=["viewpoint", "turn"], default="viewpoint")
     p.add_argument("--lookahead", type=int, default=5, help="shortest-path steps the guide sees")
     p.add_argument("--ask-every", type=int, default=4)
@@ -47,15 +58,36 @@ def game_rules(args: argparse.Namespace) -> dict:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("play", help="play games with a lineup of agents and print mean metrics")
     add_game_options(p)
-    p.add_argument("--navigator", default="follower", help="random, oracle, follower, target-only, human, visitron:CKPT, module:Class")
+    p.add_argument(
+        "--navigator",
+        default="follower",
+        help="random, oracle, follower, target-only, human, visitron:CKPT, module:Class",
+    )
     p.add_argument("--questioner", default="template", help="template, human, seq2seq:CKPT, module:Class")
-    p.add_argument("--guide", default="template", help="template, random-answer, human, seq2seq:CKPT, module:Class")
-    p.add_argument("--asking", default=None, help="general mode: never, always, every:K, random:P, uncertainty:T, oracle, learned:CKPT[:T]")
-    p.add_argument("--episodes", type=int, default=None, help="play N games drawn from the set with the seed (default: every game once)")
+    p.add_argument(
+        "--guide", default="template", help="template, random-answer, human, seq2seq:CKPT, module:Class"
+    )
+    p.add_argument(
+        "--asking",
+        default=None,
+        help="general mode: never, always, every:K, random:P, uncertainty:T, oracle, learned:CKPT[:T]",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="play N games drawn from the set with the seed (default: every game once)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--render", choices=["ansi"], default=None, help="print each step (plays one episode at a time)")
-    p.add_argument("--out", default=None, help="directory for records.jsonl (one JSON record per episode) and summary.json")
+    p.add_argument(
+        "--render", choices=["ansi"], default=None, help="print each step (plays one episode at a time)"
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="directory for records.jsonl (one JSON record per episode) and summary.json",
+    )
     p.set_defaults(func=run)
 
 
@@ -93,7 +125,10 @@ def run(args: argparse.Namespace) -> int:
     games = load_game_set(args.games, args.data)
     rules = game_rules(args)
     if args.asking is not None and args.mode != "general":
-        print("gameplay play: --asking needs --mode general (regular mode asks every --ask-every steps)", file=sys.stderr)
+        print(
+            "gameplay play: --asking needs --mode general (regular mode asks every --ask-every steps)",
+            file=sys.stderr,
+        )
         return 2
     lineup = make_lineup(args.navigator, args.questioner, args.guide, args.asking)
     episodes = episode_list(len(games), args.episodes, args.seed)
@@ -108,7 +143,14 @@ def run(args: argparse.Namespace) -> int:
             if args.render:
                 print(e.unwrapped.render())
     else:
-        runner = BatchRunner(lambda: raw_env(games=games, **rules), lineup, batch_size=min(args.batch_size, len(episodes)))
+        from scenarios.features import SemanticFeatures
+
+        features = SemanticFeatures(games.scenes)  # one store shared by all the runner's envs
+        runner = BatchRunner(
+            lambda: raw_env(games=games, features=features, **rules),
+            lineup,
+            batch_size=min(args.batch_size, len(episodes)),
+        )
         records = runner.run(episodes)
     summary = summarise(records)
     if args.out:

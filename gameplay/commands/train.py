@@ -37,8 +37,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--navigator", default=None, help="navigator checkpoint DIR (asker, gameplay)")
     t.add_argument("--guide", default=None, help="guide name (gameplay): template, seq2seq:DIR, ...")
     t.add_argument("--questioner", default=None, help="questioner name (gameplay)")
-    t.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
-    t.add_argument("--show-config", action="store_true", help="list the config fields with docs and defaults, then exit")
+    t.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field",
+    )
+    t.add_argument(
+        "--show-config", action="store_true", help="list the config fields with docs and defaults, then exit"
+    )
     t.set_defaults(func=_dispatch(TRAINERS))
 
     e = sub.add_parser("eval", help="evaluate a checkpoint: " + ", ".join(EVALUATORS))
@@ -46,8 +55,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--checkpoint", required=True, help="checkpoint directory")
     e.add_argument("--ndh", required=True, help="NDH file of held-out instances")
     e.add_argument("--data", default=None, help="data directory (laid out as ../shared/data)")
-    e.add_argument("--path-type", default="planner_path", choices=["planner_path", "player_path", "trusted_path"])
-    e.add_argument("--predictions", default=None, help="write the trajectories in leaderboard format (navigator)")
+    e.add_argument(
+        "--path-type", default="planner_path", choices=["planner_path", "player_path", "trusted_path"]
+    )
+    e.add_argument(
+        "--predictions", default=None, help="write the trajectories in leaderboard format (navigator)"
+    )
     e.add_argument("--batch-size", type=int, default=32)
     e.set_defaults(func=_dispatch(EVALUATORS))
 

@@ -670,4 +670,26 @@ def build_model(config: VisitronConfig, tokenizer: Any) -> VisitronNavigator:
         raise ScenarioError(
             f"init {cfg.init!r}: the encoder needs 2 token types, it has {bc.type_vocab_size}"
         )
-    return VisitronNavigator(cfg, bert=bert)
+    model = VisitronNavigator(cfg, bert=bert)
+    load_visual_projection(model, src)  # present when `src` was written by `gameplay train pretrain`
+    return model
+
+
+#: The pretrained visual projection that `gameplay train pretrain` writes beside its BERT encoder.
+VISUAL_PROJECTION = "visual_projection.safetensors"
+
+
+def load_visual_projection(model: VisitronNavigator, encoder_dir: str | Path) -> bool:
+    """Copy a pretrained visual projection into ``model.vis_proj``; False when ``encoder_dir`` has none."""
+    from safetensors.torch import load_file
+
+    f = Path(encoder_dir) / VISUAL_PROJECTION
+    if not f.is_file():
+        return False
+    try:
+        model.vis_proj.load_state_dict(load_file(str(f)))
+    except RuntimeError as exc:
+        raise CheckpointError(
+            f"{f}: the visual projection does not fit this navigator's config ({exc})"
+        ) from None
+    return True

@@ -132,6 +132,17 @@ class VisitronNavigatorPolicy:
             return np.zeros((0, 0))
         return self._step(observations, self._slot_ids(observations, slots))[0]
 
+    def attended(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> tuple[torch.Tensor, np.ndarray]:
+        """The attended decoder state (B, D) of the step ``act`` would take next, and the action
+        probabilities (B, A); pure (what a question-asking head reads)."""
+        probs, _, out = self._step(list(observations), self._slot_ids(observations, slots))
+        return out.attended.detach().float(), probs
+
     def peek(
         self,
         observations: Sequence[Mapping[str, Any]],

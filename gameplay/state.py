@@ -194,7 +194,8 @@ class GameState:
         self.last_reward = 0.0
         self.total_reward = 0.0
         self.phase = PHASE_NAV
-        self._maybe_auto_ask()
+        # the cost of regular mode's opening question is charged with the first action's reward
+        self._carry = self._maybe_auto_ask()
 
     @property
     def current(self) -> str:
@@ -314,6 +315,8 @@ class GameState:
             self.question = ""
             self.phase = PHASE_NAV
             reward = 0.0
+        if self._carry:
+            reward, self._carry = reward + self._carry, 0.0
         self.last_reward = reward
         self.total_reward += reward
         return reward
@@ -368,21 +371,23 @@ class GameState:
         if self.steps >= cfg.max_steps:
             self._end(truncated=True)
         else:
-            self._maybe_auto_ask()
+            reward += self._maybe_auto_ask()
         return reward
 
     def _move(self, nxt: int) -> None:
         self.pos = nxt
         self.trajectory.append(nxt)
 
-    def _maybe_auto_ask(self) -> None:
-        """Regular game-play: the env starts an exchange every ``ask_every`` steps, including step 0."""
+    def _maybe_auto_ask(self) -> float:
+        """Regular game-play: the env starts an exchange every ``ask_every`` steps, including step 0;
+        returns its (negative) cost."""
         if (
             self.config.mode == REGULAR
             and self.steps % self.config.ask_every == 0
             and self.asked_at_step != self.steps
         ):
-            self._start_exchange()
+            return self._start_exchange()
+        return 0.0
 
     def _start_exchange(self) -> float:
         if self.turns >= self.config.max_turns:

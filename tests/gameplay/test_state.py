@@ -99,6 +99,18 @@ def test_rewards_are_distance_reduction_bonus_and_question_cost():
     assert rec.trajectory == ["a", "b", "f", "b", "c"]
 
 
+def test_regular_mode_charges_each_question():
+    st = new("regular", ask_every=2, question_cost=0.5)
+    assert st.apply("where?") == -0.5, "the opening question's cost comes with the first action"
+    st.apply("go straight")
+    assert st.apply(move_to(st, "b")) == pytest.approx(2.0)
+    assert st.apply(move_to(st, "c")) == pytest.approx(2.0 - 0.5), (
+        "the move that triggers a question pays for it"
+    )
+    answer(st)
+    assert st.total_reward == pytest.approx(4.0 - 1.0)
+
+
 def test_stop_far_from_goal_gets_no_bonus():
     st = new()
     assert st.apply(STOP) == 0.0

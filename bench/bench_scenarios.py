@@ -52,14 +52,17 @@ def run() -> dict:
         t = time.perf_counter()
         [load_connectivity(p) for p in paths]
         ours_nomem = time.perf_counter() - t
-        nx_t, nx_mem = _measure(lambda: _networkx_load(paths))
+        _, nx_mem = _measure(lambda: _networkx_load(paths))  # tracemalloc slows it: time it apart
+        t = time.perf_counter()
+        _networkx_load(paths)
+        nx_t = time.perf_counter() - t
         out.update(
             {
                 "scans": len(paths),
                 "load_90_scans_s": round(ours_nomem, 3),
                 "load_90_scans_peak_MiB": round(ours_mem, 1),
                 "networkx_90_scans_s": round(nx_t, 3),
-                "networkx_90_scans_peak_MiB (tracemalloc, slows it)": round(nx_mem, 1),
+                "networkx_90_scans_peak_MiB": round(nx_mem, 1),
                 "speedup_vs_networkx": round(nx_t / ours_nomem, 1),
                 "target": "all 90 scans loaded and precomputed < 1 s",
             }

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from gameplay.policy import slot_ids
 from gameplay.state import (
     ASK,
     FORWARD_CONE,
@@ -307,14 +308,7 @@ class SlotPolicy:
             st = self._slots[slot] = self.new_state(0)
         return st
 
-    @staticmethod
-    def slots_of(observations: Sequence[Any], slots: Sequence[int] | None) -> list[int]:
-        if slots is None:
-            return list(range(len(observations)))
-        slots = [int(s) for s in slots]
-        if len(slots) != len(observations):
-            raise ValueError(f"{len(observations)} observations for {len(slots)} slots")
-        return slots
+    slots_of = staticmethod(slot_ids)
 
 
 def _mixed(n: int, legal: Sequence[int], action: int, confidence: float) -> np.ndarray:

@@ -17,6 +17,7 @@ import torch
 from agents.seq2seq import Seq2SeqModel
 from agents.seq2seq_data import GUIDE, STYLES, StepsSinceAnswer, guide_input, questioner_input, step_features
 from agents.text import sanitize
+from gameplay.policy import slot_ids
 
 __all__ = ["Seq2SeqPolicy", "parse_spec"]
 
@@ -121,9 +122,7 @@ class Seq2SeqPolicy:
         slots: Sequence[int] | None = None,
     ) -> list[str]:
         """One utterance per observation, decoded in one batch."""
-        slots = list(range(len(observations))) if slots is None else [int(s) for s in slots]
-        if len(slots) != len(observations):
-            raise ValueError(f"{len(observations)} observations for {len(slots)} slots")
+        slots = slot_ids(observations, slots)
         sources, feats = self.inputs(observations, slots)
         seeds = []
         for s in slots:

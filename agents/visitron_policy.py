@@ -28,6 +28,7 @@ from agents.visitron import (
     tags_of,
     visual_tokens,
 )
+from gameplay.policy import slot_ids
 
 __all__ = ["VisitronNavigatorPolicy"]
 
@@ -162,14 +163,7 @@ class VisitronNavigatorPolicy:
             st = self._slots[s] = self._new(0)
         return st
 
-    @staticmethod
-    def _slot_ids(observations: Sequence[Any], slots: Sequence[int] | None) -> list[int]:
-        if slots is None:
-            return list(range(len(observations)))
-        sl = [int(s) for s in slots]
-        if len(sl) != len(observations):
-            raise ValueError(f"{len(observations)} observations for {len(sl)} slots")
-        return sl
+    _slot_ids = staticmethod(slot_ids)
 
     def _check(self, obs: Mapping[str, Any]) -> None:
         n, k = len(obs["action_mask"]), len(obs["candidates"])

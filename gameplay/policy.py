@@ -19,7 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 
 from scenarios.errors import ScenarioError
 
-__all__ = ["Policy", "AskingPolicy", "resolve", "make_lineup", "REGISTRY", "PolicyNameError"]
+__all__ = ["Policy", "AskingPolicy", "resolve", "make_lineup", "slot_ids", "REGISTRY", "PolicyNameError"]
 
 
 @runtime_checkable
@@ -51,6 +51,16 @@ class AskingPolicy(Protocol):
         slots: Sequence[int],
         navigator: Policy,
     ) -> list[bool]: ...
+
+
+def slot_ids(observations: Sequence[Any], slots: Sequence[int] | None) -> list[int]:
+    """The slots of a batch of observations: ``slots`` as ints (one per observation), or 0..B-1."""
+    if slots is None:
+        return list(range(len(observations)))
+    ids = [int(s) for s in slots]
+    if len(ids) != len(observations):
+        raise ValueError(f"{len(observations)} observations for {len(ids)} slots")
+    return ids
 
 
 class PolicyNameError(ScenarioError):

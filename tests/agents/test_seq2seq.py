@@ -318,3 +318,25 @@ def test_eval_prints_the_json(guide_ckpt, data_dir, tmp_path, capsys):
     for r in (result, result["baselines"]["template"], result["baselines"]["retrieval"]):
         assert r["bleu"] >= 0 and r["mean_length"] > 0
     assert result["houses"] == 2
+
+
+def test_the_decoder_reads_the_source():
+    """A guide-shaped model learns to copy a word from its input: its output depends on the source
+    (the trained tiny guides collapsed to one sentence; this separates the model from the training)."""
+    import random
+
+    torch.manual_seed(0)
+    model = Seq2SeqModel(Seq2SeqConfig(role="guide", step_features=True))
+    words = ["left", "right", "straight", "around"]
+    model.set_output_vocab(words)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    rng = random.Random(0)
+    sources = lambda ws: [f"scripted [TAR] towel [NAV] where? [SEP] 1: {w} 2.0 m. [SEP]" for w in ws]  # noqa: E731
+    for _ in range(80):
+        ws = [rng.choice(words) for _ in range(16)]
+        loss = model(model.encode_sources(sources(ws), [None] * 16), model.encode_targets(ws)).loss
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    assert model.generate(sources(words), [None] * 4, method="greedy") == words

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from gameplay.policy import slot_ids
+from gameplay.policy import reset_pairs, slot_ids
 from gameplay.state import (
     ASK,
     FORWARD_CONE,
@@ -292,15 +292,11 @@ class SlotPolicy:
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         """Start episodes in ``slots`` (default 0..len(seeds)-1, forgetting every other slot)."""
-        seeds = list(seeds)
-        if slots is None:
+        fresh, pairs = reset_pairs(seeds, slots)
+        if fresh:
             self._slots = {}
-            slots = range(len(seeds))
-        slots = list(slots)
-        if len(slots) != len(seeds):
-            raise ValueError(f"reset: {len(seeds)} seeds for {len(slots)} slots")
-        for s, seed in zip(slots, seeds):
-            self._slots[int(s)] = self.new_state(int(seed))
+        for s, seed in pairs:
+            self._slots[s] = self.new_state(seed)
 
     def slot_state(self, slot: int) -> Any:
         st = self._slots.get(slot)

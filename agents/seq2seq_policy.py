@@ -17,7 +17,7 @@ import torch
 from agents.seq2seq import Seq2SeqModel
 from agents.seq2seq_data import GUIDE, STYLES, StepsSinceAnswer, guide_input, questioner_input, step_features
 from agents.text import sanitize
-from gameplay.policy import slot_ids
+from gameplay.policy import reset_pairs, slot_ids
 
 __all__ = ["Seq2SeqPolicy", "parse_spec"]
 
@@ -86,16 +86,12 @@ class Seq2SeqPolicy:
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         """Start episodes in ``slots`` (default 0..len(seeds)-1, forgetting the others)."""
-        seeds = [int(s) for s in seeds]
-        if slots is None:
+        fresh, pairs = reset_pairs(seeds, slots)
+        if fresh:
             self._seeds, self._count = {}, {}
-            slots = range(len(seeds))
-        slots = [int(s) for s in slots]
-        if len(slots) != len(seeds):
-            raise ValueError(f"reset: {len(seeds)} seeds for {len(slots)} slots")
-        for s, seed in zip(slots, seeds):
+        for s, seed in pairs:
             self._seeds[s], self._count[s] = seed, 0
-        self._steps.reset(len(seeds), slots)
+        self._steps.reset(len(pairs), [s for s, _ in pairs])
 
     def inputs(
         self, observations: Sequence[Mapping[str, Any]], slots: Sequence[int]

@@ -505,6 +505,20 @@ def train(
         best_gp = before["gp"]
         _save(model, tok, heads, out / "best", {**extra, "iter": 0, "eval": before})
     t0 = time.time()
+
+    def checkpoint(it: int) -> None:
+        """Evaluate on held-out houses, keep the best by GP, and write the resumable ``last``."""
+        nonlocal best_gp
+        ev = evaluate("eval")
+        if ev["gp"] > best_gp:
+            best_gp = ev["gp"]
+            _save(model, tok, heads, out / "best", {**extra, "iter": it, "eval": ev})
+        _save(model, tok, heads, last, {**extra, "iter": it})
+        torch.save(
+            {"optimizer": opt.state_dict(), "iter": it, "best_gp": best_gp, "rng": rng.get_state()},
+            last / "trainer_state.pt",
+        )
+
     bar = tqdm(total=cfg.iters, initial=it, desc="gameplay", disable=not progress, dynamic_ncols=True)
     while it < cfg.iters:
         if cfg.time_limit_min > 0 and time.time() - t0 > 60 * cfg.time_limit_min:
@@ -527,26 +541,10 @@ def train(
         bar.update(1)
         bar.set_postfix(reward=f"{m['reward']:.2f}", gp=f"{m['gp']:.2f}", q=f"{m['questions']:.1f}")
         if it % cfg.eval_every == 0 or it == cfg.iters:
-            ev = evaluate("eval")
-            if ev["gp"] > best_gp:
-                best_gp = ev["gp"]
-                _save(model, tok, heads, out / "best", {**extra, "iter": it, "eval": ev})
-            _save(model, tok, heads, last, {**extra, "iter": it})
-            torch.save(
-                {"optimizer": opt.state_dict(), "iter": it, "best_gp": best_gp, "rng": rng.get_state()},
-                last / "trainer_state.pt",
-            )
+            checkpoint(it)
     bar.close()
     if not log_hist or log_hist[-1]["iter"] != it:
-        ev = evaluate("eval")
-        if ev["gp"] > best_gp:
-            best_gp = ev["gp"]
-            _save(model, tok, heads, out / "best", {**extra, "iter": it, "eval": ev})
-        _save(model, tok, heads, last, {**extra, "iter": it})
-        torch.save(
-            {"optimizer": opt.state_dict(), "iter": it, "best_gp": best_gp, "rng": rng.get_state()},
-            last / "trainer_state.pt",
-        )
+        checkpoint(it)
     log.close()
     summary = {
         "iters": it,

@@ -28,7 +28,7 @@ from agents.visitron import (
     tags_of,
     visual_tokens,
 )
-from gameplay.policy import slot_ids
+from gameplay.policy import reset_pairs, slot_ids
 
 __all__ = ["VisitronNavigatorPolicy"]
 
@@ -91,15 +91,11 @@ class VisitronNavigatorPolicy:
 
     # ------------------------------------------------------------------ Policy protocol
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
-        seeds = list(seeds)
-        if slots is None:
+        fresh, pairs = reset_pairs(seeds, slots)
+        if fresh:
             self._slots = {}
-            slots = range(len(seeds))
-        slots = list(slots)
-        if len(slots) != len(seeds):
-            raise ValueError(f"reset: {len(seeds)} seeds for {len(slots)} slots")
-        for s, seed in zip(slots, seeds):
-            self._slots[int(s)] = self._new(int(seed))
+        for s, seed in pairs:
+            self._slots[s] = self._new(seed)
 
     def act(
         self,

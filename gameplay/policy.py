@@ -19,7 +19,16 @@ from typing import Any, Protocol, runtime_checkable
 
 from scenarios.errors import ScenarioError
 
-__all__ = ["Policy", "AskingPolicy", "resolve", "make_lineup", "slot_ids", "REGISTRY", "PolicyNameError"]
+__all__ = [
+    "Policy",
+    "AskingPolicy",
+    "resolve",
+    "make_lineup",
+    "slot_ids",
+    "reset_pairs",
+    "REGISTRY",
+    "PolicyNameError",
+]
 
 
 @runtime_checkable
@@ -61,6 +70,16 @@ def slot_ids(observations: Sequence[Any], slots: Sequence[int] | None) -> list[i
     if len(ids) != len(observations):
         raise ValueError(f"{len(observations)} observations for {len(ids)} slots")
     return ids
+
+
+def reset_pairs(seeds: Sequence[int], slots: Sequence[int] | None) -> tuple[bool, list[tuple[int, int]]]:
+    """The arguments of ``Policy.reset`` as (forget all other slots?, [(slot, seed), ...])."""
+    seeds = [int(s) for s in seeds]
+    fresh = slots is None
+    ids = list(range(len(seeds))) if fresh else [int(s) for s in slots]
+    if len(ids) != len(seeds):
+        raise ValueError(f"reset: {len(seeds)} seeds for {len(ids)} slots")
+    return fresh, list(zip(ids, seeds))
 
 
 class PolicyNameError(ScenarioError):

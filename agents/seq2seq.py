@@ -2,8 +2,11 @@
 
 Architecture: ``transformers.BartForConditionalGeneration`` built from :class:`Seq2SeqConfig` (default
 d_model 128, 2 encoder + 2 decoder layers, which trains on 2 CPU cores), on the project's tokenizer
-(:func:`agents.text.load_tokenizer`: MiniLM's WordPiece + ``[TAR] [NAV] [GUI]``), embeddings tied
-between encoder, decoder and output. Why BART rather than ``EncoderDecoderModel``: it is the smallest
+(:func:`agents.text.load_tokenizer`: MiniLM's WordPiece + ``[TAR] [NAV] [GUI]``), input embeddings
+shared by encoder and decoder, the output layer separate. Not tied to the output: with tied weights,
+Adam moved every output token's embedding in one common direction within the first 30 steps, the
+encoder's states collapsed to one vector (std across tokens 0.03 of its init value) and the guide
+ignored its input; untied, the states keep their spread (0.67). Why BART rather than ``EncoderDecoderModel``: it is the smallest
 standard encoder-decoder with KV-cached decoding and beam search in ``generate``, and a BERT encoder
 layer is structurally a BART encoder layer (post-LayerNorm, GELU, same attention scaling), so a local
 BERT checkpoint (``encoder_init: minilm``) maps onto the encoder weight for weight
@@ -42,7 +45,7 @@ __all__ = [
     "FORMAT_VERSION",
 ]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: output layer no longer tied to the embeddings
 CONFIG_FILE = "seq2seq_config.json"
 WEIGHTS_FILE = "model.safetensors"
 
@@ -136,7 +139,7 @@ def _bart_config(cfg: Seq2SeqConfig, tok: Any, max_positions: int) -> Any:
         eos_token_id=tok.sep_token_id,
         decoder_start_token_id=tok.cls_token_id,
         forced_eos_token_id=None,
-        tie_word_embeddings=True,
+        tie_word_embeddings=False,
     )
 
 
@@ -161,6 +164,8 @@ class Seq2SeqModel(nn.Module):
             config.max_target_len + 2,
         )
         self.bart = BartForConditionalGeneration(_bart_config(config, self.tokenizer, max_positions))
+        shared = self.bart.model.shared  # one input embedding for encoder and decoder (not the output)
+        self.bart.model.encoder.embed_tokens = self.bart.model.decoder.embed_tokens = shared
         self.feature_proj = nn.Linear(_n_step_features(), config.d_model) if config.n_features else None
         tok = self.tokenizer
         self._special = sorted(set(tok.all_special_ids) - {tok.sep_token_id})  # never generated

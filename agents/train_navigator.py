@@ -42,6 +42,7 @@ from agents.visitron_data import (
     cvdn_game_examples,
     encoder_batch,
     encoder_inputs,
+    extend_to_goal,
     ndh_examples,
     procedural_examples,
     r2r_examples,
@@ -68,6 +69,8 @@ class NavigatorTrainConfig(VisitronConfig):
     "seed of the house split"
     supervision: str = "mixed"
     "supervision path: human (navigator's path), oracle (planner path) or mixed"
+    ndh_goal: str = "segment"
+    "segment: STOP at the end of each dialog segment's path (as CVDN's code); goal: continue it along the shortest path to the game's goal and STOP only there (what GP rewards)"
     r2r: str = "r2r/R2R_train.json"
     "R2R file for multi-task fine-tuning (its paths in held-out houses are dropped); empty = no multi-task"
     r2r_weight: float = 0.3
@@ -92,6 +95,8 @@ class NavigatorTrainConfig(VisitronConfig):
     "AdamW learning rate of the decoder and projections"
     encoder_lr: float = 0.0
     "AdamW learning rate of the BERT encoder (0 = lr)"
+    lr_schedule: str = "constant"
+    "constant, or cosine: decay both learning rates to 10% over iters (late checkpoints move less)"
     weight_decay: float = 0.01
     "AdamW weight decay"
     grad_clip: float = 5.0
@@ -114,8 +119,10 @@ class NavigatorTrainConfig(VisitronConfig):
     "image-feature TSV (VLN format) instead of the semantic features; empty = semantic"
 
 
-#: Fields a resumed run may change (how long and how it runs, not what it learns).
-_RESUMABLE = {"iters", "time_limit_min", "val_every", "threads"}
+#: Fields a resumed run may change: how long and how it runs, and the feedback from then on (a teacher
+#: run resumed with ``feedback=sample`` and ``student_after`` at its last iteration is the curriculum
+#: that config would have run from the start).
+_RESUMABLE = {"iters", "time_limit_min", "val_every", "threads", "feedback", "student_after"}
 
 
 def split_ndh(path: Path, test_fraction: float, val_fraction: float, seed: int, out: Path | None = None):
@@ -231,6 +238,10 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
 
     if cfg.supervision not in SUPERVISION:
         raise ScenarioError(f"supervision must be one of {SUPERVISION}, not {cfg.supervision!r}")
+    if cfg.lr_schedule not in ("constant", "cosine"):
+        raise ScenarioError(f"lr_schedule must be constant or cosine, not {cfg.lr_schedule!r}")
+    if cfg.ndh_goal not in ("segment", "goal"):
+        raise ScenarioError(f"ndh_goal must be segment or goal, not {cfg.ndh_goal!r}")
     if cfg.feedback not in ("teacher", "sample", "argmax"):
         raise ScenarioError(f"feedback must be teacher, sample or argmax, not {cfg.feedback!r}")
     if cfg.threads > 0:
@@ -272,6 +283,10 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
             cfg.procedural_houses, cfg.procedural_seed, cfg.supervision
         )
         scenes.update(pscenes)
+    if cfg.ndh_goal == "goal":
+        for name in ("ndh", "procedural"):
+            if name in pools:
+                pools[name] = [extend_to_goal(e, scenes[e.scan]) for e in pools[name]]
     if cfg.cvdn_weight > 0:
         pools["cvdn"] = cvdn_game_examples(data_dir, scenes, held)
     assert not (held & {e.scan for p in pools.values() for e in p}), "a held-out house leaked into training"
@@ -356,7 +371,12 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
         file=sys.stderr,
     )
     ema, done_it = None, trainer["iter"]
+    base_lrs = [cfg.encoder_lr or cfg.lr, cfg.lr]  # (encoder, rest), as the param groups
     for it in bar:
+        if cfg.lr_schedule == "cosine":
+            scale = 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, it / max(1, cfg.iters))))
+            for g, base in zip(opt.param_groups, base_lrs):
+                g["lr"] = base * scale
         exs, rng = sources.batch(it, cfg.batch_size)
         feedback = cfg.feedback if it >= cfg.student_after else "teacher"
         ctx = torch.autocast("cpu", dtype=torch.bfloat16) if cfg.bf16 else _null()

@@ -80,8 +80,10 @@ class TrainConfig(Seq2SeqConfig):
     "peak learning rate of fine-tuning"
     weight_decay: float = 0.01
     "AdamW weight decay"
-    warmup_steps: int = 50
+    warmup_steps: int = 0
     "linear warm-up steps at the start of each phase"
+    lr_schedule: str = "constant"
+    "constant, or cosine (decay to 10% over each phase, after the warm-up); constant with no warm-up is the default because the guide's encoder collapsed (its output the same for every input) whenever the early learning rate was low: with 50 warm-up steps, and with cosine decay"
     pretrain_steps: int = 400
     "optimiser steps on scripted dialogs"
     finetune_steps: int = 300
@@ -192,10 +194,14 @@ def prepare_data(cfg: TrainConfig, data_dir: Path | None, log: Any = print) -> d
 
 
 # ----------------------------------------------------------------------------- training
-def _lr_at(step: int, total: int, warmup: int, peak: float) -> float:
-    """Linear warm-up then cosine decay to 10 % of the peak, within one phase."""
+def _lr_at(step: int, total: int, warmup: int, peak: float, schedule: str = "cosine") -> float:
+    """Linear warm-up then cosine decay to 10 % of the peak (or the peak), within one phase."""
+    if schedule not in ("cosine", "constant"):
+        raise ScenarioError(f"lr_schedule must be cosine or constant, not {schedule!r}")
     if step < warmup:
         return peak * (step + 1) / warmup
+    if schedule == "constant":
+        return peak
     t = (step - warmup) / max(1, total - warmup)
     return peak * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, t))))
 
@@ -369,7 +375,7 @@ def train(cfg: TrainConfig, out: Path, data_dir: Path | None = None, progress: b
         for step in range(state["step"], end):
             k = step - start
             for g in opt.param_groups:
-                g["lr"] = _lr_at(k, steps, cfg.warmup_steps, peak)
+                g["lr"] = _lr_at(k, steps, cfg.warmup_steps, peak, cfg.lr_schedule)
             loss = _loss(model, _mixed_batch(train_ex, extra, mix, cfg, phase_idx, k))
             opt.zero_grad(set_to_none=True)
             loss.backward()

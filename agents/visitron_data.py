@@ -12,6 +12,7 @@ play featurize identically (:func:`agents.visitron.featurize_steps`).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -58,6 +59,7 @@ __all__ = [
     "Simulator",
     "teacher_toward",
     "teacher_batch",
+    "extend_to_goal",
     "encoder_batch",
 ]
 
@@ -115,6 +117,25 @@ def ndh_examples(instances: Iterable[NDHInstance], mode: str) -> list[NavExample
         )
         for i in instances
     ]
+
+
+def extend_to_goal(ex: NavExample, scene: Scene) -> NavExample:
+    """``ex`` with its path continued along the shortest path from its end to the closest of its
+    ``end_panos`` (unchanged when the path already ends there or no goal is reachable).
+
+    NDH segments end where the human guide's look-ahead ended, usually short of the goal; trained to
+    STOP there, the navigator stops after a few steps, while GP rewards every metre of progress
+    toward the goal. Extended, STOP is taught only at the goal.
+    """
+    g = scene.graph
+    end = ex.path[-1]
+    ends = [e for e in ex.end_panos if e in g]
+    if not ends or end in ends or end not in g:
+        return ex
+    goal, d = g.closest(end, ends)
+    if not np.isfinite(d):
+        return ex
+    return dataclasses.replace(ex, path=tuple(ex.path) + tuple(g.shortest_path(end, goal)[1:]))
 
 
 def r2r_examples(paths: Iterable[R2RPath], scans: set[str] | None = None) -> list[NavExample]:

@@ -24,7 +24,8 @@ scripted_val_episodes: 48
 batch_size: 32
 lr: 0.001
 finetune_lr: 0.0003
-warmup_steps: 50
+warmup_steps: 0
+lr_schedule: constant
 pretrain_steps: 300
 finetune_steps: 200
 finetune_mix: 0.25

@@ -340,3 +340,13 @@ def test_the_decoder_reads_the_source():
         opt.step()
     model.eval()
     assert model.generate(sources(words), [None] * 4, method="greedy") == words
+
+
+def test_the_output_layer_is_not_tied_to_the_embeddings():
+    """Tied to the input embeddings, the output layer's Adam updates moved every token's embedding in
+    one direction and the guide's encoder collapsed on the scripted dialogs (std of its states across
+    tokens 0.03 after 30 steps, loss equal with shuffled sources); untied it kept 0.70 and read them."""
+    model = Seq2SeqModel(Seq2SeqConfig(role="guide"))
+    emb = model.bart.get_input_embeddings().weight
+    assert model.bart.lm_head.weight.data_ptr() != emb.data_ptr()
+    assert model.bart.get_encoder().embed_tokens.weight.data_ptr() == emb.data_ptr()

@@ -27,7 +27,7 @@ from agents.visitron import (  # noqa: E402
     build_model,
     build_text,
 )
-from agents.visitron_data import Simulator, procedural_examples, teacher_batch  # noqa: E402
+from agents.visitron_data import Simulator, extend_to_goal, procedural_examples, teacher_batch  # noqa: E402
 
 torch.set_num_threads(1)  # tiny models: one thread is fastest, and robust on a loaded machine
 pytestmark = pytest.mark.skipif(minilm_path() is None, reason="the MiniLM tokenizer package is not installed")
@@ -201,6 +201,7 @@ def test_train_command_runs_validates_and_resumes(tmp_path, data_dir):
         r2r="",
         procedural_houses=1,
         procedural_weight=0.3,
+        ndh_goal="goal",
         threads=0,
     )
     out = tmp_path / "run"
@@ -216,3 +217,22 @@ def test_train_command_runs_validates_and_resumes(tmp_path, data_dir):
     assert s2["iters"] == 9
     rows = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [r["iter"] for r in rows] == [3, 6, 9]
+
+
+def test_extend_to_goal_continues_segments_to_the_goal(proc):
+    """A dialog segment that ends short of the goal continues along the shortest path to the closest
+    goal viewpoint (so STOP is taught only there); one that ends at the goal is left alone."""
+    examples, sim = proc
+    short = [e for e in examples if e.path[-1] not in e.end_panos]
+    done = [e for e in examples if e.path[-1] in e.end_panos]
+    assert short and done
+    for ex in short[:20]:
+        g = sim.scenes[ex.scan].graph
+        ext = extend_to_goal(ex, sim.scenes[ex.scan])
+        assert ext.path[: len(ex.path)] == ex.path and ext.path[-1] in ex.end_panos
+        assert all(
+            g.is_adjacent(a, b) for a, b in zip(ext.path[len(ex.path) - 1 :], ext.path[len(ex.path) :])
+        )
+        tail = g.path_length(ext.path[len(ex.path) - 1 :])
+        assert tail == pytest.approx(g.closest(ex.path[-1], ex.end_panos)[1])
+    assert extend_to_goal(done[0], sim.scenes[done[0].scan]) == done[0]

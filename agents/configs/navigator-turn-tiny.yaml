@@ -12,6 +12,7 @@ max_text_tokens: 128
 max_tag_tokens: 48
 max_steps: 60
 supervision: mixed
+ndh_goal: goal  # STOP only at the goal, not at the end of each dialog segment (GP 0.9-2.3 -> 2.7-3.5 m)
 r2r: r2r/R2R_train.json
 r2r_weight: 0.3
 cvdn_weight: 0.25

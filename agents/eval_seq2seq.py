@@ -99,12 +99,14 @@ def evaluate(
     train_pairs: Sequence[Example],
     batch_size: int = 32,
     method: str = "greedy",
+    min_new_tokens: int = 1,
 ) -> dict[str, Any]:
     """The evaluation JSON of ``model`` on ``examples`` (see the module doc)."""
     hyps: list[str] = []
     for i in range(0, len(examples), batch_size):
         chunk = examples[i : i + batch_size]
-        hyps += model.generate([e.source for e in chunk], [e.features for e in chunk], method=method)
+        sources, feats = [e.source for e in chunk], [e.features for e in chunk]
+        hyps += model.generate(sources, feats, method=method, min_new_tokens=min_new_tokens)
     refs = [e.target for e in examples]
     result = bleu_and_length(hyps, refs)
     result["baselines"] = {
@@ -153,7 +155,9 @@ def _main(args: Any, role: str) -> int:
     train_pairs = load_examples(pool) if pool.is_file() else []
     data_dir = Path(args.data).expanduser() if getattr(args, "data", None) else None
     examples = held_out_examples(ckpt, args.ndh, data_dir, role, model.config.lookahead)
-    print(json.dumps(evaluate(model, examples, train_pairs, int(getattr(args, "batch_size", 32) or 32))))
+    batch = int(getattr(args, "batch_size", 32) or 32)
+    min_tokens = int(getattr(args, "min_tokens", 1) or 1)
+    print(json.dumps(evaluate(model, examples, train_pairs, batch, min_new_tokens=min_tokens)))
     return 0
 
 

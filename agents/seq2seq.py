@@ -288,13 +288,14 @@ class Seq2SeqModel(nn.Module):
         num_beams: int = 4,
         max_new_tokens: int | None = None,
         seed: int | Sequence[int] | Sequence[torch.Generator] | None = 0,
+        min_new_tokens: int = 1,
     ) -> list[str]:
         """Decode one utterance per source, batched.
 
         ``method`` is ``greedy``, ``beam`` (``num_beams``) or ``sample`` (``temperature``, nucleus
         ``top_p``). Sampling draws row i from its own generator: ``seed`` is an int (row i uses seed + i),
-        one int per row, or one ``torch.Generator`` per row (advanced in place). At least one token is
-        generated, never a special token but ``[SEP]``.
+        one int per row, or one ``torch.Generator`` per row (advanced in place). At least
+        ``min_new_tokens`` (and one) tokens are generated, never a special token but ``[SEP]``.
         """
         from transformers import GenerationConfig, LogitsProcessorList
 
@@ -309,7 +310,7 @@ class Seq2SeqModel(nn.Module):
         enc, mask = self.encode(batch)
         gen = GenerationConfig(
             max_new_tokens=int(max_new_tokens or self.config.max_target_len),
-            min_new_tokens=1,
+            min_new_tokens=max(1, int(min_new_tokens)),
             num_beams=num_beams if method == "beam" else 1,
             do_sample=False,
             decoder_start_token_id=tok.cls_token_id,

@@ -62,6 +62,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--predictions", default=None, help="write the trajectories in leaderboard format (navigator)"
     )
     e.add_argument("--batch-size", type=int, default=32)
+    e.add_argument(
+        "--min-tokens",
+        type=int,
+        default=1,
+        help="guide/questioner: generate at least this many tokens (choose it on validation houses)",
+    )
     e.set_defaults(func=_dispatch(EVALUATORS))
 
 

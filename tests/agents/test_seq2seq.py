@@ -156,6 +156,8 @@ def test_decoding_is_deterministic_and_batch_independent(guide_ckpt, scripted):
     assert s1 == m.generate(src, feats, seed=[11, 12, 13], **kw)
     assert m.generate(src[1:2], feats[1:2], seed=[12], **kw) == s1[1:2]  # a row's sample ignores the batch
     assert m.generate(src, feats, seed=[101, 202, 303], **kw) != s1
+    ids = m.tokenizer(m.generate(src, feats, min_new_tokens=6, max_new_tokens=8), add_special_tokens=False)
+    assert all(len(i) >= 6 for i in ids["input_ids"])  # at least min_new_tokens before [SEP]
 
 
 def test_encoder_init_from_bert_matches_bert(tmp_path):

@@ -255,6 +255,10 @@ class LearnedAsk:
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         self._impl.reset(seeds, slots)
 
+    def check_navigator(self, navigator: Any) -> None:
+        """Raise unless ``navigator`` is the one the head was trained on (AskingNavigator calls it at once)."""
+        self._impl.check_navigator(navigator)
+
     def should_ask(
         self,
         observations: Sequence[Mapping[str, Any]],

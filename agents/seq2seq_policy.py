@@ -38,6 +38,7 @@ class Seq2SeqPolicy:
         seed_offset: added to each episode's seed for sampling.
         style: ``human`` (default) or ``scripted``: which kind of dialogs the model should imitate.
         max_len: longest utterance in characters (the env allows 512).
+        min_tokens: generate at least this many tokens (as ``gameplay eval ... --min-tokens``).
         threads: torch CPU threads (0: leave torch's setting).
     """
 
@@ -51,6 +52,7 @@ class Seq2SeqPolicy:
         seed_offset: int | str = 0,
         style: str = "human",
         max_len: int | str = 512,
+        min_tokens: int | str = 1,
         threads: int | str = 0,
         **_: Any,
     ):
@@ -63,9 +65,10 @@ class Seq2SeqPolicy:
         num_beams = opts.pop("num_beams", num_beams)
         seed_offset = opts.pop("seed_offset", seed_offset)
         style = opts.pop("style", style)
+        min_tokens = opts.pop("min_tokens", min_tokens)
         if opts:
             raise ValueError(
-                f"seq2seq: unknown option(s) {sorted(opts)}; valid: method, temperature, top_p, num_beams, seed_offset, style"
+                f"seq2seq: unknown option(s) {sorted(opts)}; valid: method, temperature, top_p, num_beams, seed_offset, style, min_tokens"
             )
         if style not in STYLES:
             raise ValueError(f"seq2seq: style must be one of {STYLES}, not {style!r}")
@@ -80,6 +83,7 @@ class Seq2SeqPolicy:
             style,
             int(max_len),
         )
+        self.min_tokens = int(min_tokens)
         self._seeds: dict[int, int] = {}
         self._count: dict[int, int] = {}
         self._steps = StepsSinceAnswer()
@@ -133,6 +137,7 @@ class Seq2SeqPolicy:
             top_p=self.top_p,
             num_beams=self.num_beams,
             seed=seeds,
+            min_new_tokens=self.min_tokens,
         )
         return [sanitize(t, self.max_len) or _FALLBACK[self.role] for t in texts]
 

@@ -192,11 +192,10 @@ def test_learned_policy_plays_general_game(asker_dir, nav_dir, tok, tmp_path):
     # another navigator's decoder state is refused, with the navigator to use in the message
     other = tmp_path / "other"
     _navigator(other, tok, seed=1)
-    with pytest.raises(AskerNavigatorMismatch, match=str(nav_dir)):  # AskingNavigator checks at once
-        AskingNavigator(VisitronNavigatorPolicy(str(other)), LearnedAsker(out))
-    wrapped = AskingNavigator(
-        VisitronNavigatorPolicy(str(other)), LearnedAsk(str(out))
-    )  # checks on first use
-    lineup = {"navigator": wrapped, "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
+    for asker in (LearnedAsker(out), LearnedAsk(str(out))):  # AskingNavigator checks at once
+        with pytest.raises(AskerNavigatorMismatch, match=str(nav_dir)):
+            AskingNavigator(VisitronNavigatorPolicy(str(other)), asker)
+    lineup = {"navigator": nav, "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
+    nav.navigator = VisitronNavigatorPolicy(str(other))  # swapped after construction: refused in play
     with pytest.raises(AskerNavigatorMismatch, match="other weights"):
         play_episode(env, lineup, seed=3, game=0)

@@ -256,6 +256,14 @@ def test_policy_plays_an_episode(role, tmp_path, games, guide_ckpt):
     assert [u.text for u in again.transcript] == [u.text for u in rec.transcript]
 
 
+def test_policy_options_are_checked(guide_ckpt):
+    from gameplay.policy import resolve
+
+    assert resolve(GUIDE, f"seq2seq:{guide_ckpt},min_tokens=5").min_tokens == 5
+    with pytest.raises(ValueError, match="unknown option.*min_tokens"):
+        resolve(GUIDE, f"seq2seq:{guide_ckpt},min_tokenz=5")
+
+
 # ----------------------------------------------------------------------------- training and evaluation
 def test_train_cli_resumes(tmp_path, monkeypatch):
     from agents.train_seq2seq import main_questioner

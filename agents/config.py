@@ -14,6 +14,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import math
 import textwrap
 import typing
 from pathlib import Path
@@ -23,7 +24,7 @@ import yaml
 
 from scenarios.errors import DataFileError, ScenarioError
 
-__all__ = ["load_config", "field_docs", "describe_config", "config_to_dict"]
+__all__ = ["load_config", "field_docs", "describe_config", "config_to_dict", "lr_at", "LR_SCHEDULES"]
 
 C = TypeVar("C")
 
@@ -138,3 +139,20 @@ def load_config(
 def config_to_dict(cfg: Any) -> dict[str, Any]:
     """A plain dict of a config dataclass (for saving beside a checkpoint)."""
     return dataclasses.asdict(cfg)
+
+
+#: Learning-rate schedules of the training configs (``lr_schedule``).
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def lr_at(step: int, total: int, warmup: int, peak: float, schedule: str = "cosine") -> float:
+    """Learning rate at ``step`` of ``total``: linear warm-up over ``warmup`` steps, then ``peak``
+    (``constant``) or a cosine decay to 10 % of ``peak`` (``cosine``)."""
+    if schedule not in LR_SCHEDULES:
+        raise ScenarioError(f"lr_schedule must be one of {', '.join(LR_SCHEDULES)}, not {schedule!r}")
+    if step < warmup:
+        return peak * (step + 1) / warmup
+    if schedule == "constant":
+        return peak
+    t = (step - warmup) / max(1, total - warmup)
+    return peak * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, t))))

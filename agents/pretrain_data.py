@@ -38,7 +38,7 @@ from agents.visitron import (
     tags_of,
     visual_tokens,
 )
-from agents.visitron_data import NavExample, Simulator, dialog_text, teacher_toward
+from agents.visitron_data import NavExample, Simulator, dedup_path, dialog_text, teacher_toward
 from scenarios.datasets import R2RPath
 from scenarios.errors import ScenarioError
 from scenarios.features import OBJECT_VOCAB
@@ -90,14 +90,6 @@ def next_direction(scene: Scene, pos: int, nxt: int, heading: float, elevation: 
     return view_index(rel % (2 * math.pi), float(g.elevation[pos, nxt]) - elevation)
 
 
-def _dedup(path: Sequence[str]) -> list[str]:
-    out: list[str] = []
-    for v in path:
-        if not out or out[-1] != v:
-            out.append(v)
-    return out
-
-
 def walk_tuples(
     sim: Simulator,
     source: str,
@@ -109,7 +101,7 @@ def walk_tuples(
 ) -> list[PretrainTuple]:
     """Walk ``path`` from ``path[0]`` facing ``heading`` with the env's rules; one tuple per node that
     has a next node, with ``dialog_at(t)`` the dialog visible at node t."""
-    path = _dedup(path)
+    path = dedup_path(path)
     if len(path) < 2:
         return []
     ex = NavExample(source, scan, target, "", tuple(path), float(heading), (path[-1],))

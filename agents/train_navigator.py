@@ -32,7 +32,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.config import config_to_dict, describe_config, load_config
+from agents.config import config_to_dict, describe_config, load_config, lr_at
 from agents.eval_navigator import default_data_dir, evaluate, load_scenes
 from agents.visitron import DecoderState, VisitronConfig, VisitronNavigator, build_model, featurize_steps
 from agents.visitron_data import (
@@ -238,8 +238,7 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
 
     if cfg.supervision not in SUPERVISION:
         raise ScenarioError(f"supervision must be one of {SUPERVISION}, not {cfg.supervision!r}")
-    if cfg.lr_schedule not in ("constant", "cosine"):
-        raise ScenarioError(f"lr_schedule must be constant or cosine, not {cfg.lr_schedule!r}")
+    lr_at(0, cfg.iters, 0, cfg.lr, cfg.lr_schedule)  # an unknown schedule fails here, before the data
     if cfg.ndh_goal not in ("segment", "goal"):
         raise ScenarioError(f"ndh_goal must be segment or goal, not {cfg.ndh_goal!r}")
     if cfg.feedback not in ("teacher", "sample", "argmax"):
@@ -373,10 +372,8 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
     ema, done_it = None, trainer["iter"]
     base_lrs = [cfg.encoder_lr or cfg.lr, cfg.lr]  # (encoder, rest), as the param groups
     for it in bar:
-        if cfg.lr_schedule == "cosine":
-            scale = 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, it / max(1, cfg.iters))))
-            for g, base in zip(opt.param_groups, base_lrs):
-                g["lr"] = base * scale
+        for g, base in zip(opt.param_groups, base_lrs):
+            g["lr"] = lr_at(it, cfg.iters, 0, base, cfg.lr_schedule)
         exs, rng = sources.batch(it, cfg.batch_size)
         feedback = cfg.feedback if it >= cfg.student_after else "teacher"
         ctx = torch.autocast("cpu", dtype=torch.bfloat16) if cfg.bf16 else _null()

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.config import config_to_dict, describe_config, field_docs, load_config
+from agents.config import config_to_dict, describe_config, field_docs, load_config, lr_at
 from agents.seq2seq import Seq2SeqConfig, Seq2SeqModel
 from agents.seq2seq_data import (
     GUIDE,
@@ -194,18 +194,6 @@ def prepare_data(cfg: TrainConfig, data_dir: Path | None, log: Any = print) -> d
 
 
 # ----------------------------------------------------------------------------- training
-def _lr_at(step: int, total: int, warmup: int, peak: float, schedule: str = "cosine") -> float:
-    """Linear warm-up then cosine decay to 10 % of the peak (or the peak), within one phase."""
-    if schedule not in ("cosine", "constant"):
-        raise ScenarioError(f"lr_schedule must be cosine or constant, not {schedule!r}")
-    if step < warmup:
-        return peak * (step + 1) / warmup
-    if schedule == "constant":
-        return peak
-    t = (step - warmup) / max(1, total - warmup)
-    return peak * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, t))))
-
-
 def _batch_indices(n: int, batch_size: int, seed: int, phase: int, step: int) -> np.ndarray:
     """The example indices of one step: epochs of a seeded permutation, a pure function of the step."""
     per_epoch = max(1, n // batch_size)
@@ -375,7 +363,7 @@ def train(cfg: TrainConfig, out: Path, data_dir: Path | None = None, progress: b
         for step in range(state["step"], end):
             k = step - start
             for g in opt.param_groups:
-                g["lr"] = _lr_at(k, steps, cfg.warmup_steps, peak, cfg.lr_schedule)
+                g["lr"] = lr_at(k, steps, cfg.warmup_steps, peak, cfg.lr_schedule)
             loss = _loss(model, _mixed_batch(train_ex, extra, mix, cfg, phase_idx, k))
             opt.zero_grad(set_to_none=True)
             loss.backward()

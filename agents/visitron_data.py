@@ -60,6 +60,7 @@ __all__ = [
     "teacher_toward",
     "teacher_batch",
     "extend_to_goal",
+    "dedup_path",
     "encoder_batch",
 ]
 
@@ -289,7 +290,8 @@ def teacher_toward(st: GameState, nxt: int) -> int:
     return T_RIGHT if rel > 0 else T_LEFT
 
 
-def _dedup(path: Sequence[str]) -> list[str]:
+def dedup_path(path: Sequence[str]) -> list[str]:
+    """``path`` without consecutive repeats (a viewpoint listed twice in a row is one node)."""
     out: list[str] = []
     for v in path:
         if not out or out[-1] != v:
@@ -325,7 +327,7 @@ def teacher_batch(
     for ex in examples:
         st = sim.state(ex, space)
         g = st.graph
-        path = [g.idx(v) for v in _dedup(ex.path)]
+        path = [g.idx(v) for v in dedup_path(ex.path)]
         i = 0
         obs_l: list[dict] = []
         act_l: list[int] = []

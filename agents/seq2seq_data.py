@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from gameplay.policy import slot_ids
 from gameplay.state import turn_word
 from scenarios.datasets import CVDNDialog, NDHInstance
 from scenarios.graph import wrap_angle
@@ -414,7 +415,7 @@ class RecordingPolicy:
         infos: Sequence[Mapping[str, Any]] | None = None,
         slots: Sequence[int] | None = None,
     ) -> list[str]:
-        slots = list(range(len(observations))) if slots is None else list(slots)
+        slots = slot_ids(observations, slots)
         says = self.policy.act(observations, infos, slots)
         for obs, s, text in zip(observations, slots, says):
             n = self._steps.update(s, obs) if self.role == QUESTIONER else 0

@@ -24,7 +24,15 @@ import yaml
 
 from scenarios.errors import DataFileError, ScenarioError
 
-__all__ = ["load_config", "field_docs", "describe_config", "config_to_dict", "lr_at", "LR_SCHEDULES"]
+__all__ = [
+    "load_config",
+    "field_docs",
+    "describe_config",
+    "config_to_dict",
+    "lr_at",
+    "check_lr_schedule",
+    "LR_SCHEDULES",
+]
 
 C = TypeVar("C")
 
@@ -145,11 +153,16 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
 LR_SCHEDULES = ("constant", "cosine")
 
 
+def check_lr_schedule(schedule: str) -> None:
+    """Raise ScenarioError naming ``lr_schedule`` unless ``schedule`` is one of :data:`LR_SCHEDULES`."""
+    if schedule not in LR_SCHEDULES:
+        raise ScenarioError(f"lr_schedule must be one of {', '.join(LR_SCHEDULES)}, not {schedule!r}")
+
+
 def lr_at(step: int, total: int, warmup: int, peak: float, schedule: str = "cosine") -> float:
     """Learning rate at ``step`` of ``total``: linear warm-up over ``warmup`` steps, then ``peak``
     (``constant``) or a cosine decay to 10 % of ``peak`` (``cosine``)."""
-    if schedule not in LR_SCHEDULES:
-        raise ScenarioError(f"lr_schedule must be one of {', '.join(LR_SCHEDULES)}, not {schedule!r}")
+    check_lr_schedule(schedule)
     if step < warmup:
         return peak * (step + 1) / warmup
     if schedule == "constant":

@@ -6,7 +6,9 @@ d_model 128, 2 encoder + 2 decoder layers, which trains on 2 CPU cores), on the 
 shared by encoder and decoder, the output layer separate. Not tied to the output: with tied weights,
 Adam moved every output token's embedding in one common direction within the first 30 steps, the
 encoder's states collapsed to one vector (std across tokens 0.03 of its init value) and the guide
-ignored its input; untied, the states keep their spread (0.67). Why BART rather than ``EncoderDecoderModel``: it is the smallest
+ignored its input; untied, the states keep their spread (0.67).
+
+Why BART rather than ``EncoderDecoderModel``: it is the smallest
 standard encoder-decoder with KV-cached decoding and beam search in ``generate``, and a BERT encoder
 layer is structurally a BART encoder layer (post-LayerNorm, GELU, same attention scaling), so a local
 BERT checkpoint (``encoder_init: minilm``) maps onto the encoder weight for weight

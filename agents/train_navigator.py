@@ -32,7 +32,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.config import config_to_dict, describe_config, load_config, lr_at
+from agents.config import check_lr_schedule, config_to_dict, describe_config, load_config, lr_at
 from agents.eval_navigator import default_data_dir, evaluate, load_scenes
 from agents.visitron import DecoderState, VisitronConfig, VisitronNavigator, build_model, featurize_steps
 from agents.visitron_data import (
@@ -238,7 +238,7 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
 
     if cfg.supervision not in SUPERVISION:
         raise ScenarioError(f"supervision must be one of {SUPERVISION}, not {cfg.supervision!r}")
-    lr_at(0, cfg.iters, 0, cfg.lr, cfg.lr_schedule)  # an unknown schedule fails here, before the data
+    check_lr_schedule(cfg.lr_schedule)
     if cfg.ndh_goal not in ("segment", "goal"):
         raise ScenarioError(f"ndh_goal must be segment or goal, not {cfg.ndh_goal!r}")
     if cfg.feedback not in ("teacher", "sample", "argmax"):

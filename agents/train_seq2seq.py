@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.config import config_to_dict, describe_config, field_docs, load_config, lr_at
+from agents.config import check_lr_schedule, config_to_dict, describe_config, field_docs, load_config, lr_at
 from agents.seq2seq import Seq2SeqConfig, Seq2SeqModel
 from agents.seq2seq_data import (
     GUIDE,
@@ -262,6 +262,7 @@ def train(cfg: TrainConfig, out: Path, data_dir: Path | None = None, progress: b
     """Train (or resume) into ``out``; returns the folder of the best checkpoint."""
     from tqdm import tqdm
 
+    check_lr_schedule(cfg.lr_schedule)  # before minutes of example extraction
     torch.set_num_threads(max(1, cfg.threads))
     out.mkdir(parents=True, exist_ok=True)
     log_file = out / "log.jsonl"

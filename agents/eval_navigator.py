@@ -6,7 +6,8 @@ navigator acts until it stops or ``max_steps`` navigation actions. The trajector
 leaderboard format and scored with :func:`gameplay.score.score_predictions`, so the printed figures
 are exactly what ``gameplay score`` gives for the written file.
 
-``--checkpoint`` is a VISITRON checkpoint directory, or a navigator name for baselines (``random``,
+``--checkpoint`` is a VISITRON checkpoint directory, several joined by ``+`` (an ensemble that acts on
+the mean of their action probabilities), or a navigator name for baselines (``random``,
 ``target-only``, ``follower``...), played in viewpoint selection.
 """
 
@@ -158,19 +159,27 @@ def evaluate(
 
 
 def _policy_for(spec: str) -> tuple[Any, str, int, Any]:
-    """(policy, action space, max steps, feature store) for a checkpoint directory or a navigator name."""
-    p = Path(spec)
-    if p.is_dir():
-        from agents.visitron_policy import VisitronNavigatorPolicy
+    """(policy, action space, max steps, feature store) for a checkpoint directory, several joined by
+    ``+`` (an ensemble), or a navigator name."""
+    dirs = [Path(d) for d in spec.split("+")]
+    if all(d.is_dir() for d in dirs):
+        from agents.visitron_policy import visitron_navigator
 
-        pol = VisitronNavigatorPolicy(str(p))
-        info = json.loads((p / "config.json").read_text())
+        pol = visitron_navigator(spec)
+        tsvs = {json.loads((d / "config.json").read_text()).get("features_tsv") or "" for d in dirs}
+        if len(tsvs) > 1:
+            raise ValueError(
+                f"--checkpoint {spec}: the checkpoints were trained on different features {sorted(tsvs)}"
+            )
         feats = None
-        if info.get("features_tsv"):
+        if tsvs != {""}:
             from scenarios.features import ImageFeatureTSV
 
-            feats = ImageFeatureTSV(info["features_tsv"])
+            feats = ImageFeatureTSV(tsvs.pop())
         return pol, pol.cfg.action_space, pol.cfg.max_steps, feats
+    if len(dirs) > 1:
+        missing = [str(d) for d in dirs if not d.is_dir()]
+        raise ValueError(f"--checkpoint {spec}: not checkpoint directories: {', '.join(missing)}")
     from gameplay.policy import resolve
 
     return resolve("navigator", spec), "viewpoint", 20, None

@@ -30,7 +30,7 @@ from agents.visitron import (
 )
 from gameplay.policy import reset_pairs, slot_ids
 
-__all__ = ["VisitronNavigatorPolicy"]
+__all__ = ["VisitronNavigatorPolicy", "VisitronEnsemble", "visitron_navigator", "split_checkpoints"]
 
 
 def _as_bool(v: bool | str) -> bool:
@@ -111,11 +111,7 @@ class VisitronNavigatorPolicy:
             actions = [int(self._slot(s).rng.choice(len(p), p=p / p.sum())) for s, p in zip(sl, probs)]
         else:
             actions = [int(np.argmax(p)) for p in probs]
-        a = torch.tensor(actions, dtype=torch.long)
-        prev = self.model.next_prev(step, a)
-        for i, s in enumerate(sl):
-            st = self._slot(s)
-            st.h, st.c, st.prev = out.state.h[i], out.state.c[i], prev[i]
+        self._commit(sl, step, out, actions)
         return actions
 
     def action_probs(
@@ -160,6 +156,13 @@ class VisitronNavigatorPolicy:
         return st
 
     _slot_ids = staticmethod(slot_ids)
+
+    def _commit(self, sl: list[int], step: StepBatch, out: Any, actions: Sequence[int]) -> None:
+        """Advance the slots' decoder state past the decoder step ``out`` that took ``actions``."""
+        prev = self.model.next_prev(step, torch.tensor(list(actions), dtype=torch.long))
+        for i, s in enumerate(sl):
+            st = self._slot(s)
+            st.h, st.c, st.prev = out.state.h[i], out.state.c[i], prev[i]
 
     def _check(self, obs: Mapping[str, Any]) -> None:
         n, k = len(obs["action_mask"]), len(obs["candidates"])
@@ -247,3 +250,124 @@ class VisitronNavigatorPolicy:
         full[:, :w] = probs[:, :w]
         full /= full.sum(axis=1, keepdims=True)
         return full, step, out
+
+
+def split_checkpoints(spec: str | Path) -> list[str]:
+    """The checkpoint directories of ``DIR`` or ``DIR1+DIR2+...`` (an ensemble)."""
+    parts = [p.strip() for p in str(spec).split("+")]
+    if any(not p for p in parts):
+        raise ValueError(f"visitron navigator: empty checkpoint in {str(spec)!r} (write DIR or DIR1+DIR2)")
+    return parts
+
+
+class VisitronEnsemble:
+    """Several trained VISITRON navigators acting as one (``--navigator visitron:DIR1+DIR2+...``).
+
+    At each step every member scores the actions from its own encoder output and decoder state; the
+    ensemble takes the mean of their probabilities, acts on it (argmax, or a seeded sample), and
+    advances every member past that same action. Averaging seeds cuts the seed-to-seed variance of
+    a model trained on a few hundred NDH instances. All members must share the action space, the
+    observation features and the step limit.
+
+    Args:
+        checkpoints: ``"DIR1+DIR2+..."`` or a list of checkpoint directories (at least two).
+        sample, seed_offset: as :class:`VisitronNavigatorPolicy`.
+        options: passed to each member (``bf16``, ``reencode_every_step``).
+    """
+
+    def __init__(
+        self,
+        checkpoints: str | Sequence[str | Path],
+        sample: bool | str = False,
+        seed_offset: int | str = 0,
+        **options: Any,
+    ):
+        paths = (
+            split_checkpoints(checkpoints)
+            if isinstance(checkpoints, (str, Path))
+            else [str(c) for c in checkpoints]
+        )
+        if len(paths) < 2:
+            raise ValueError("visitron ensemble: give at least two checkpoints, as visitron:DIR1+DIR2")
+        self.checkpoints = paths
+        self.members = [VisitronNavigatorPolicy(p, **options) for p in paths]
+        first = self.members[0].cfg
+        for path, m in zip(paths[1:], self.members[1:]):
+            for field in ("action_space", "feature_dim", "max_steps"):
+                if getattr(m.cfg, field) != getattr(first, field):
+                    raise ValueError(
+                        f"visitron ensemble: {path} has {field}={getattr(m.cfg, field)!r} but {paths[0]} has "
+                        f"{getattr(first, field)!r}; ensemble members must agree on it"
+                    )
+        self.cfg = first
+        self.action_space = first.action_space
+        self.sample = _as_bool(sample)
+        self.seed_offset = int(seed_offset)
+        self._rngs: dict[int, np.random.Generator] = {}
+
+    def _rng(self, s: int, seed: int = 0) -> np.random.Generator:
+        if s not in self._rngs:
+            self._rngs[s] = np.random.default_rng([11, self.seed_offset & 0xFFFFFFFF, seed & 0xFFFFFFFF])
+        return self._rngs[s]
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        fresh, pairs = reset_pairs(seeds, slots)
+        if fresh:
+            self._rngs = {}
+        for s, seed in pairs:
+            self._rngs.pop(s, None)
+            self._rng(s, seed)
+        for m in self.members:
+            m.reset(seeds, slots)
+
+    def _steps(self, observations: Sequence[Mapping[str, Any]], sl: list[int]) -> tuple[np.ndarray, list]:
+        outs = [m._step(observations, sl) for m in self.members]
+        probs = np.mean([o[0] for o in outs], axis=0)  # (B, A)
+        return probs / probs.sum(axis=1, keepdims=True), outs
+
+    def act(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> list[int]:
+        if not observations:
+            return []
+        sl = slot_ids(observations, slots)
+        probs, outs = self._steps(observations, sl)
+        if self.sample:
+            actions = [int(self._rng(s).choice(len(p), p=p)) for s, p in zip(sl, probs)]
+        else:
+            actions = [int(np.argmax(p)) for p in probs]
+        for m, (_, step, out) in zip(self.members, outs):
+            m._commit(sl, step, out, actions)
+        return actions
+
+    def action_probs(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> np.ndarray:
+        """(B, A) mean of the members' action probabilities; pure."""
+        if not observations:
+            return np.zeros((0, 0))
+        return self._steps(observations, slot_ids(observations, slots))[0]
+
+    def peek(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> list[int]:
+        """The argmax actions of the mean, without advancing any state."""
+        return [int(np.argmax(p)) for p in self.action_probs(observations, infos, slots)]
+
+
+def visitron_navigator(
+    checkpoint: str | Path = "", **options: Any
+) -> VisitronNavigatorPolicy | VisitronEnsemble:
+    """``visitron:DIR`` -> one navigator; ``visitron:DIR1+DIR2+...`` -> :class:`VisitronEnsemble`."""
+    if "+" in str(checkpoint):
+        return VisitronEnsemble(str(checkpoint), **options)
+    return VisitronNavigatorPolicy(checkpoint, **options)

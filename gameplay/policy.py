@@ -7,7 +7,7 @@ not depend on how episodes are batched), ``act(..., slots)`` acts in them.
 
 Names (``gameplay play --navigator NAME``) resolve at run time, so importing :mod:`gameplay` never
 imports :mod:`agents` or torch: a registered short name (``random``, ``template``...), a registered
-prefix with an argument (``visitron:CHECKPOINT``, ``seq2seq:CHECKPOINT``, ``every:4``), or any
+prefix with an argument (``visitron:CHECKPOINT``, ``visitron:DIR1+DIR2`` (an ensemble), ``seq2seq:CHECKPOINT``, ``every:4``), or any
 ``module:Class`` (called with the options as keyword arguments).
 """
 
@@ -94,7 +94,7 @@ REGISTRY: dict[str, dict[str, str]] = {
         "follower": "agents.baselines:FollowerNavigator",
         "target-only": "agents.baselines:FollowerNavigator",
         "human": "agents.human:HumanPolicy",
-        "visitron": "agents.visitron_policy:VisitronNavigatorPolicy",
+        "visitron": "agents.visitron_policy:visitron_navigator",
     },
     "questioner": {
         "template": "agents.baselines:TemplateQuestioner",

@@ -61,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--navigator",
         default="follower",
-        help="random, oracle, follower, target-only, human, visitron:CKPT, module:Class",
+        help="random, oracle, follower, target-only, human, visitron:CKPT[+CKPT...], module:Class",
     )
     p.add_argument("--questioner", default="template", help="template, human, seq2seq:CKPT, module:Class")
     p.add_argument(

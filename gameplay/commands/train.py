@@ -52,7 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     e = sub.add_parser("eval", help="evaluate a checkpoint: " + ", ".join(EVALUATORS))
     e.add_argument("kind", choices=sorted(EVALUATORS))
-    e.add_argument("--checkpoint", required=True, help="checkpoint directory")
+    e.add_argument(
+        "--checkpoint", required=True, help="checkpoint directory (navigator: DIR1+DIR2 for an ensemble)"
+    )
     e.add_argument("--ndh", required=True, help="NDH file of held-out instances")
     e.add_argument("--data", default=None, help="data directory (laid out as ../shared/data)")
     e.add_argument(

@@ -151,6 +151,53 @@ def test_policy_plays_in_env(tok, tmp_path, space):
             break
 
 
+def test_ensemble_averages_members_and_plays(tok, tmp_path):
+    from agents.visitron_policy import VisitronEnsemble, VisitronNavigatorPolicy
+    from gameplay.env import env, raw_env
+    from gameplay.play import play_episode
+    from gameplay.policy import make_lineup
+
+    for seed in (0, 1):
+        _model(tok, seed=seed).save_pretrained(tmp_path / f"m{seed}", tok)
+    a, b = str(tmp_path / "m0"), str(tmp_path / "m1")
+    lineup = make_lineup(f"visitron:{a}+{b}", "template", "template")
+    ens = lineup["navigator"]
+    assert isinstance(ens, VisitronEnsemble) and len(ens.members) == 2
+    e = env(games="procedural:1", mode="regular", max_steps=10)
+    rec = play_episode(e, lineup, seed=2, game=0)
+    assert play_episode(e, lineup, seed=2, game=0).trajectory == rec.trajectory
+
+    # the ensemble's distribution is the mean of its members' (each at its own decoder state)
+    singles = [VisitronNavigatorPolicy(a), VisitronNavigatorPolicy(b)]
+    raw = raw_env(games="procedural:1", mode="general", max_steps=10)
+    raw.reset(seed=4, options={"game": 0})
+    ens.reset([4])
+    for m in singles:
+        m.reset([4])
+    for _ in range(3):
+        obs = raw.observe("navigator")
+        want = np.mean([m.action_probs([obs]) for m in singles], axis=0)
+        np.testing.assert_allclose(ens.action_probs([obs]), want, atol=1e-6)
+        act = ens.act([obs])
+        for m in singles:  # advance the singles past the ensemble's action
+            probs, step, out = m._step([obs], [0])
+            m._commit([0], step, out, act)
+        raw.step(act[0])
+        if raw.state.done:
+            break
+
+    # an ensemble of one model twice acts exactly as the model
+    twice = make_lineup(f"visitron:{a}+{a}", "template", "template")
+    one = make_lineup(f"visitron:{a}", "template", "template")
+    assert play_episode(e, twice, seed=6, game=0).trajectory == play_episode(e, one, seed=6, game=0).trajectory
+
+    _model(tok, "turn").save_pretrained(tmp_path / "t", tok)
+    with pytest.raises(ValueError, match="action_space"):
+        VisitronEnsemble(f"{a}+{tmp_path / 't'}")
+    with pytest.raises(ValueError, match="at least two"):
+        VisitronEnsemble([a])
+
+
 def test_policy_rejects_the_wrong_action_space(tok, tmp_path):
     from agents.visitron_policy import VisitronNavigatorPolicy
     from gameplay.env import raw_env
@@ -236,3 +283,15 @@ def test_extend_to_goal_continues_segments_to_the_goal(proc):
         tail = g.path_length(ext.path[len(ex.path) - 1 :])
         assert tail == pytest.approx(g.closest(ex.path[-1], ex.end_panos)[1])
     assert extend_to_goal(done[0], sim.scenes[done[0].scan]) == done[0]
+
+
+def test_eval_checkpoint_spec_takes_an_ensemble(tok, tmp_path):
+    from agents.eval_navigator import _policy_for
+    from agents.visitron_policy import VisitronEnsemble
+
+    _model(tok).save_pretrained(tmp_path / "a", tok)
+    _model(tok, seed=1).save_pretrained(tmp_path / "b", tok)
+    pol, space, max_steps, feats = _policy_for(f"{tmp_path / 'a'}+{tmp_path / 'b'}")
+    assert isinstance(pol, VisitronEnsemble) and space == "viewpoint" and feats is None
+    with pytest.raises(ValueError, match="not checkpoint directories: .*missing"):
+        _policy_for(f"{tmp_path / 'a'}+{tmp_path / 'missing'}")

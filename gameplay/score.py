@@ -182,6 +182,30 @@ def _write_jsonl(path: Path, rows: list[dict]) -> None:
         raise
 
 
+PAIRED_KEYS = ("gp", "spl", "sr", "ndtw")
+
+
+def paired_comparison(rows: Sequence[dict], other: Sequence[dict], name: str = "other") -> dict:
+    """Paired bootstrap of ``rows`` minus ``other`` (per-instance rows of :func:`score_predictions`)
+    over the instances both predicted: for each of gp, spl, sr and ndtw the mean difference, its 95%
+    percentile CI (2,000 resamples of the instances, seed 0) and the two-sided p-value of
+    :func:`gameplay.tournament.stats.paired_bootstrap`. Raises ScenarioError when none is shared."""
+    from gameplay.tournament.stats import paired_bootstrap
+
+    a = {r["inst_idx"]: r for r in rows}
+    b = {r["inst_idx"]: r for r in other}
+    shared = sorted(set(a) & set(b))
+    if not shared:
+        raise ScenarioError(f"--against {name}: no instance is predicted in both files")
+    out: dict = {"file": name, "instances": len(shared)}
+    for key in PAIRED_KEYS:
+        t = paired_bootstrap(
+            {(i,): float(a[i][key]) for i in shared}, {(i,): float(b[i][key]) for i in shared}
+        )
+        out[key] = {"diff": t.diff.mean, "lo": t.diff.lo, "hi": t.diff.hi, "p_value": t.p_value}
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """The ``gameplay score`` command: print the mean metrics as one JSON object."""
     data = args.data or os.environ.get(DATA_ENV)
@@ -190,6 +214,9 @@ def run(args: argparse.Namespace) -> int:
             f"--data is needed (the folder holding matterport/connectivity/), or set ${DATA_ENV}"
         )
     summary, rows = score_predictions(args.ndh, args.predictions, data, args.path_type)
+    if getattr(args, "against", None):
+        _, other = score_predictions(args.ndh, args.against, data, args.path_type)
+        summary["against"] = paired_comparison(rows, other, str(args.against))
     if args.per_instance:
         _write_jsonl(Path(args.per_instance), rows)
     json.dump(summary, sys.stdout)
@@ -221,6 +248,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=PATH_TYPES,
         default="planner_path",
         help="reference path: start, goal and DTW reference (default planner_path)",
+    )
+    p.add_argument(
+        "--against",
+        metavar="FILE",
+        default=None,
+        help="other predictions on the same split: adds a paired bootstrap of the difference "
+        "(this minus FILE; gp, spl, sr, ndtw; 95%% CI and p-value) under 'against'",
     )
     p.add_argument(
         "--per-instance", metavar="OUT.jsonl", default=None, help="also write one JSON line per instance"

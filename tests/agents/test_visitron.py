@@ -189,7 +189,9 @@ def test_ensemble_averages_members_and_plays(tok, tmp_path):
     # an ensemble of one model twice acts exactly as the model
     twice = make_lineup(f"visitron:{a}+{a}", "template", "template")
     one = make_lineup(f"visitron:{a}", "template", "template")
-    assert play_episode(e, twice, seed=6, game=0).trajectory == play_episode(e, one, seed=6, game=0).trajectory
+    assert (
+        play_episode(e, twice, seed=6, game=0).trajectory == play_episode(e, one, seed=6, game=0).trajectory
+    )
 
     _model(tok, "turn").save_pretrained(tmp_path / "t", tok)
     with pytest.raises(ValueError, match="action_space"):

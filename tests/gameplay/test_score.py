@@ -102,6 +102,28 @@ def test_cli_prints_one_json_object_and_writes_rows(cli, ndh, data_dir, instance
     assert not [p for p in out.parent.iterdir() if p.name != "per.jsonl"]  # no temporary file left
 
 
+def test_cli_against_pairs_the_shared_instances(cli, ndh, data_dir, instances, tmp_path, capsys):
+    planner, player = tmp_path / "planner.json", tmp_path / "player.json"
+    planner.write_text(json.dumps(_preds(instances)))
+    player.write_text(json.dumps(_preds(instances[:50], "player_path")))
+    rc = cli(["score", "--ndh", ndh, "--predictions", planner, "--data", data_dir, "--against", player])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    vs = json.loads(captured.out)["against"]
+    assert vs["instances"] == 50 and vs["file"] == str(player)
+    a, _ = score_predictions(ndh, _preds(instances[:50]), data_dir)
+    b, _ = score_predictions(ndh, _preds(instances[:50], "player_path"), data_dir)
+    for key in ("gp", "spl", "sr", "ndtw"):
+        assert vs[key]["diff"] == pytest.approx(a[key] - b[key])
+        assert vs[key]["lo"] <= vs[key]["diff"] <= vs[key]["hi"]
+    assert vs["sr"]["lo"] > 0 and vs["sr"]["p_value"] < 0.05  # the planner path always succeeds
+    # a file shares no instance with the other: a clear error, exit 2
+    none = tmp_path / "none.json"
+    none.write_text(json.dumps(_preds(instances[50:60])))
+    assert cli(["score", "--ndh", ndh, "--predictions", none, "--data", data_dir, "--against", player]) == 2
+    assert "no instance is predicted in both" in capsys.readouterr().err
+
+
 def test_cli_data_from_environment(cli, ndh, data_dir, instances, tmp_path, capsys, monkeypatch):
     preds = tmp_path / "preds.json"
     preds.write_text(json.dumps(_preds(instances[:3])))

@@ -3,7 +3,8 @@ navigator (Eq. 1 of the paper: maximise the log-likelihood of the supervision ac
 
 Data: NDH instances of the training houses (the NDH file is split by house into train / validation /
 held-out test houses; the splits are written to ``OUT/splits/`` in the NDH format), optionally R2R
-instructions of the training houses (multi-task fine-tuning) and dialogs played by the scripted agents
+instructions of the training houses (multi-task fine-tuning), CVDN's game definitions of those houses
+(target only, or played by the scripted agents as dialogs), and dialogs played by the scripted agents
 on procedural houses. Each batch draws its examples from the sources by weight.
 
 Feedback: ``teacher`` (follow the supervision path), ``sample`` or ``argmax`` (student forcing: the
@@ -39,6 +40,7 @@ from agents.visitron_data import (
     SUPERVISION,
     NavExample,
     Simulator,
+    cvdn_dialog_examples,
     cvdn_game_examples,
     encoder_batch,
     encoder_inputs,
@@ -83,6 +85,8 @@ class NavigatorTrainConfig(VisitronConfig):
     "share of each batch drawn from the procedural dialogs"
     cvdn_weight: float = 0.0
     "share of each batch drawn from the CVDN game definitions of the non-held-out houses (target only, no dialog, shortest path to the goal)"
+    cvdn_dialog_weight: float = 0.0
+    "share of each batch drawn from scripted dialogs (template questioner and guide, dialog-following navigator) played on the CVDN games of the non-held-out houses: NDH-like examples in real houses"
     feedback: str = "teacher"
     "teacher, sample or argmax (student forcing)"
     student_after: int = 0
@@ -282,8 +286,12 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
             cfg.procedural_houses, cfg.procedural_seed, cfg.supervision
         )
         scenes.update(pscenes)
+    if cfg.cvdn_dialog_weight > 0:
+        pools["cvdn-dialog"] = cvdn_dialog_examples(
+            data_dir, scenes, held, cfg.procedural_seed, cfg.supervision
+        )
     if cfg.ndh_goal == "goal":
-        for name in ("ndh", "procedural"):
+        for name in ("ndh", "procedural", "cvdn-dialog"):
             if name in pools:
                 pools[name] = [extend_to_goal(e, scenes[e.scan]) for e in pools[name]]
     if cfg.cvdn_weight > 0:
@@ -295,7 +303,12 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
 
         features = ImageFeatureTSV(cfg.features_tsv)
     sim = Simulator(scenes, features)
-    weights = {"r2r": cfg.r2r_weight, "procedural": cfg.procedural_weight, "cvdn": cfg.cvdn_weight}
+    weights = {
+        "r2r": cfg.r2r_weight,
+        "procedural": cfg.procedural_weight,
+        "cvdn": cfg.cvdn_weight,
+        "cvdn-dialog": cfg.cvdn_dialog_weight,
+    }
     weights["ndh"] = max(0.0, 1.0 - sum(w for k, w in weights.items() if k in pools))
     sources = _Sources(pools, weights, cfg.seed)
 

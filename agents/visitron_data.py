@@ -46,6 +46,7 @@ from scenarios.datasets import NDHInstance, R2RPath
 from scenarios.errors import ScenarioError
 from scenarios.graph import wrap_angle
 from scenarios.scene import DialogTurn, Game, Scene
+from scenarios.sets import GameSet
 
 __all__ = [
     "SUPERVISION",
@@ -55,7 +56,10 @@ __all__ = [
     "ndh_examples",
     "r2r_examples",
     "procedural_examples",
+    "scripted_examples",
+    "cvdn_games",
     "cvdn_game_examples",
+    "cvdn_dialog_examples",
     "Simulator",
     "teacher_toward",
     "teacher_batch",
@@ -152,7 +156,17 @@ def r2r_examples(paths: Iterable[R2RPath], scans: set[str] | None = None) -> lis
 def procedural_examples(
     n_houses: int, seed: int, mode: str, lookahead: int = 5, max_steps: int = 40
 ) -> tuple[list[NavExample], dict[str, Scene]]:
-    """Dialogs played by the scripted agents on ``procedural:N:SEED`` houses, as NDH-like examples.
+    """Dialogs played by the scripted agents on ``procedural:N:SEED`` houses (:func:`scripted_examples`)."""
+    from scenarios.sets import load_game_set
+
+    gs = load_game_set(f"procedural:{n_houses}:{seed}")
+    return scripted_examples(gs, seed, mode, "procedural", lookahead, max_steps), dict(gs.scenes)
+
+
+def scripted_examples(
+    gs: GameSet, seed: int, mode: str, source: str, lookahead: int = 5, max_steps: int = 40
+) -> list[NavExample]:
+    """Dialogs played by the scripted agents on the games of ``gs``, as NDH-like examples.
 
     Each game is played in regular game-play (a question every 4 steps) by the dialog-following
     navigator with the template questioner and guide; every exchange gives one example: the dialog
@@ -162,9 +176,7 @@ def procedural_examples(
     from agents.baselines import FollowerNavigator, TemplateGuide, TemplateQuestioner
     from gameplay.env import raw_env
     from gameplay.play import play_episode
-    from scenarios.sets import load_game_set
 
-    gs = load_game_set(f"procedural:{n_houses}:{seed}")
     env = raw_env(
         games=gs, mode="regular", action_space="viewpoint", lookahead=lookahead, max_steps=max_steps
     )
@@ -190,7 +202,7 @@ def procedural_examples(
             heading = game.start_heading if s == 0 else float(graph.heading[graph.idx(traj[s - 1]), here])
             out.append(
                 NavExample(
-                    "procedural",
+                    source,
                     game.scan,
                     game.target,
                     text,
@@ -199,13 +211,12 @@ def procedural_examples(
                     game.end_panos,
                 )
             )
-    return out, dict(gs.scenes)
+    return out
 
 
-def cvdn_game_examples(data_dir: Any, scenes: Mapping[str, Scene], exclude: set[str]) -> list[NavExample]:
-    """Target-only examples from the CVDN game definitions (``cvdn/house_target_tuple.json``) of the
-    loaded houses not in ``exclude``: no dialog, the shortest path from the start to the closest goal
-    viewpoint (long trajectories, as the paper's multi-task data), a start heading drawn per game."""
+def cvdn_games(data_dir: Any, scenes: Mapping[str, Scene], exclude: set[str]) -> list[Game]:
+    """The CVDN game definitions (``cvdn/house_target_tuple.json``) of the loaded houses not in
+    ``exclude`` whose start and goal are connected, each with a start heading drawn per game."""
     from scenarios.scene import load_cvdn_tables
 
     table = load_cvdn_tables(data_dir)[2]
@@ -216,14 +227,39 @@ def cvdn_game_examples(data_dir: Any, scenes: Mapping[str, Scene], exclude: set[
             target, start, ends = str(row[0]), str(row[1]), tuple(map(str, row[3]))
             if start not in g or not all(e in g for e in ends):
                 continue
-            goal, d = g.closest(start, ends)
-            if not np.isfinite(d):
+            if not np.isfinite(g.closest(start, ends)[1]):
                 continue
             heading = float(np.random.default_rng([k, len(scan), sum(map(ord, scan))]).uniform(0, 2 * np.pi))
             out.append(
-                NavExample("cvdn", scan, target, "", tuple(g.shortest_path(start, goal)), heading, ends, k)
+                Game(f"cvdn:{scan}:{k}", scan, target, start, str(row[2]), ends, heading, source="cvdn")
             )
     return out
+
+
+def cvdn_game_examples(data_dir: Any, scenes: Mapping[str, Scene], exclude: set[str]) -> list[NavExample]:
+    """Target-only examples from the CVDN game definitions of the loaded houses not in ``exclude``
+    (:func:`cvdn_games`): no dialog, the shortest path from the start to the closest goal viewpoint
+    (long trajectories, as the paper's multi-task data)."""
+    out = []
+    for game in cvdn_games(data_dir, scenes, exclude):
+        g = scenes[game.scan].graph
+        goal, _ = g.closest(game.start, game.end_panos)
+        k = int(game.game_id.rsplit(":", 1)[1])
+        path = tuple(g.shortest_path(game.start, goal))
+        out.append(
+            NavExample("cvdn", game.scan, game.target, "", path, game.start_heading, game.end_panos, k)
+        )
+    return out
+
+
+def cvdn_dialog_examples(
+    data_dir: Any, scenes: Mapping[str, Scene], exclude: set[str], seed: int, mode: str
+) -> list[NavExample]:
+    """Scripted dialogs (:func:`scripted_examples`) on the CVDN games of the loaded real houses not in
+    ``exclude``: NDH-like examples in real house geometry, many more than the NDH instances."""
+    games = cvdn_games(data_dir, scenes, exclude)
+    gs = GameSet(spec="cvdn-dialog", scenes={g.scan: scenes[g.scan] for g in games}, games=games)
+    return scripted_examples(gs, seed, mode, "cvdn-dialog")
 
 
 # ----------------------------------------------------------------------------- simulation

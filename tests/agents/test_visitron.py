@@ -297,3 +297,25 @@ def test_eval_checkpoint_spec_takes_an_ensemble(tok, tmp_path):
     assert isinstance(pol, VisitronEnsemble) and space == "viewpoint" and feats is None
     with pytest.raises(ValueError, match="not checkpoint directories: .*missing"):
         _policy_for(f"{tmp_path / 'a'}+{tmp_path / 'missing'}")
+
+
+def test_cvdn_dialog_examples_are_scripted_games_in_real_houses(data_dir):
+    from agents.eval_navigator import load_scenes
+    from agents.visitron_data import cvdn_dialog_examples, cvdn_games
+    from scenarios.scene import load_cvdn_tables
+
+    scans = sorted(load_cvdn_tables(data_dir)[2])[:3]
+    scenes = load_scenes(data_dir, scans)
+    games = cvdn_games(data_dir, scenes, exclude={scans[2]})
+    assert games and {g.scan for g in games} == set(scans[:2])
+    examples = cvdn_dialog_examples(data_dir, scenes, {scans[2]}, seed=1, mode="mixed")
+    assert len(examples) > len(games)  # several exchanges per game
+    starts = {(g.scan, g.start) for g in games}
+    assert sum((e.scan, e.path[0]) in starts for e in examples) >= len(games) * 0.9
+    for e in examples:
+        g = scenes[e.scan].graph
+        assert e.source == "cvdn-dialog" and e.scan != scans[2]
+        assert e.dialog.startswith("Q: ") and "\nA: " in e.dialog
+        assert all(g.is_adjacent(a, b) for a, b in zip(e.path, e.path[1:]))
+    again = cvdn_dialog_examples(data_dir, scenes, {scans[2]}, seed=1, mode="mixed")
+    assert again == examples  # seeded

@@ -115,6 +115,8 @@ class VisitronConfig:
     "navigation actions per episode in rollouts (evaluation and student forcing)"
     target_channel: bool = True
     "add a per-view 'the target object is tagged in this view' channel (semantic features only; 0 otherwise)"
+    use_dialog: bool = True
+    "read the dialog (or instruction); false = the target-only ablation (CVDN's t_o input): the text is only [TAR] target, in training and in play"
 
     def __post_init__(self) -> None:
         if self.action_space not in ("viewpoint", "turn"):

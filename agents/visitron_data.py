@@ -338,7 +338,9 @@ def dedup_path(path: Sequence[str]) -> list[str]:
 def encoder_inputs(
     tokenizer: Any, cfg: VisitronConfig, ex_target: str, dialog: str, tags: str, obs: Mapping[str, Any]
 ):
-    """(text item, visual tokens) of one dialog state at one observation."""
+    """(text item, visual tokens) of one dialog state at one observation (no dialog when the model is
+    the target-only ablation, ``cfg.use_dialog`` false)."""
+    dialog = dialog if cfg.use_dialog else ""
     item = build_text(tokenizer, ex_target, dialog, tags_of(tags), cfg.max_text_tokens, cfg.max_tag_tokens)
     st = obs["state"]
     return item, visual_tokens(obs["observation"], float(st[2]), float(st[3]), ex_target, cfg.target_channel)

@@ -188,7 +188,7 @@ class VisitronNavigatorPolicy:
         todo = []
         for i, s in enumerate(sl):
             o = observations[i]
-            key = (str(o.get("target", "")), str(o.get("dialog", "")))
+            key = (str(o.get("target", "")), str(o.get("dialog", "")) if self.cfg.use_dialog else "")
             if self.reencode or self._slot(s).key != key:
                 todo.append((i, s, key))
         if not todo:

@@ -319,3 +319,27 @@ def test_cvdn_dialog_examples_are_scripted_games_in_real_houses(data_dir):
         assert all(g.is_adjacent(a, b) for a, b in zip(e.path, e.path[1:]))
     again = cvdn_dialog_examples(data_dir, scenes, {scans[2]}, seed=1, mode="mixed")
     assert again == examples  # seeded
+
+
+def test_target_only_ablation_ignores_the_dialog(tok, tmp_path):
+    """``use_dialog=False`` (CVDN's target-only input) blanks the dialog in training and in play."""
+    from agents.visitron_data import encoder_inputs
+    from agents.visitron_policy import VisitronNavigatorPolicy
+    from gameplay.env import raw_env
+
+    e = raw_env(games="procedural:1", mode="general", max_steps=10)
+    e.reset(seed=1, options={"game": 0})
+    obs = dict(e.observe("navigator"))
+    talk = {**obs, "dialog": "Q: where now?\nA: turn left and go up the stairs to the bedroom"}
+    for use_dialog in (True, False):
+        torch.manual_seed(0)
+        cfg = VisitronConfig(use_dialog=use_dialog, **TINY)
+        a = encoder_inputs(tok, cfg, obs["target"], talk["dialog"], "", obs)[0][0]
+        b = encoder_inputs(tok, cfg, obs["target"], "", "", obs)[0][0]
+        assert (a == b) is (not use_dialog)
+        d = tmp_path / str(use_dialog)
+        build_model(cfg, tok).save_pretrained(d, tok)
+        pol = VisitronNavigatorPolicy(str(d))
+        pol.reset([1])
+        p_talk, p_quiet = pol.action_probs([talk]), pol.action_probs([obs])
+        assert np.allclose(p_talk, p_quiet) is (not use_dialog)

@@ -603,7 +603,9 @@ class VisitronNavigator(nn.Module):
             raise CheckpointError(f"{cfile}: not a VISITRON navigator config ({exc})") from None
         with safe_open(str(wfile), framework="pt") as f:
             meta = f.metadata() or {}
-        if meta.get("visitron_config") and json.loads(meta["visitron_config"]) != dataclasses.asdict(saved):
+        # fields added since a checkpoint was written are missing from both copies and take their defaults
+        stored = json.loads(meta["visitron_config"]) if meta.get("visitron_config") else None
+        if stored is not None and {**dataclasses.asdict(saved), **stored} != dataclasses.asdict(saved):
             raise CheckpointError(f"{p}: config.json does not match the config stored in model.safetensors")
         if config is not None:
             want, have = config.architecture(), saved.architecture()

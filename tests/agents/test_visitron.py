@@ -117,6 +117,26 @@ def test_checkpoint_roundtrip_and_mismatched_config(tok, proc, tmp_path):
         VisitronNavigator.from_pretrained(tmp_path)
 
 
+def test_checkpoint_from_before_a_new_config_field_loads(tok, tmp_path):
+    """A checkpoint written before a config field existed (missing from config.json and from the
+    safetensors metadata) loads with the field's default."""
+    from safetensors import safe_open
+    from safetensors.torch import load_file, save_file
+
+    path = _model(tok).save_pretrained(tmp_path / "old", tok)
+    info = json.loads((path / "config.json").read_text())
+    del info["config"]["use_dialog"]
+    (path / "config.json").write_text(json.dumps(info))
+    w = path / "model.safetensors"
+    with safe_open(str(w), framework="pt") as f:
+        meta = dict(f.metadata())
+    stored = json.loads(meta["visitron_config"])
+    del stored["use_dialog"]
+    meta["visitron_config"] = json.dumps(stored)
+    save_file(load_file(str(w)), str(w), metadata=meta)
+    assert VisitronNavigator.from_pretrained(path).config.use_dialog is True
+
+
 @pytest.mark.parametrize("space", ["viewpoint", "turn"])
 def test_policy_plays_in_env(tok, tmp_path, space):
     from agents.visitron_policy import VisitronNavigatorPolicy

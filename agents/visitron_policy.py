@@ -37,6 +37,13 @@ def _as_bool(v: bool | str) -> bool:
     return v.strip().lower() in ("1", "true", "yes", "on") if isinstance(v, str) else bool(v)
 
 
+def _pick(probs: np.ndarray, rngs: Sequence[np.random.Generator] | None) -> list[int]:
+    """One action per row of (B, A) ``probs``: the argmax, or a sample from each row's generator."""
+    if rngs is None:
+        return [int(np.argmax(p)) for p in probs]
+    return [int(r.choice(len(p), p=p / p.sum())) for r, p in zip(rngs, probs)]
+
+
 @dataclass
 class _Slot:
     rng: np.random.Generator
@@ -107,10 +114,8 @@ class VisitronNavigatorPolicy:
             return []
         sl = self._slot_ids(observations, slots)
         probs, step, out = self._step(observations, sl)
-        if self.sample:
-            actions = [int(self._slot(s).rng.choice(len(p), p=p / p.sum())) for s, p in zip(sl, probs)]
-        else:
-            actions = [int(np.argmax(p)) for p in probs]
+        rngs = [self._slot(s).rng for s in sl] if self.sample else None
+        actions = _pick(probs, rngs)
         self._commit(sl, step, out, actions)
         return actions
 
@@ -335,10 +340,7 @@ class VisitronEnsemble:
             return []
         sl = slot_ids(observations, slots)
         probs, outs = self._steps(observations, sl)
-        if self.sample:
-            actions = [int(self._rng(s).choice(len(p), p=p)) for s, p in zip(sl, probs)]
-        else:
-            actions = [int(np.argmax(p)) for p in probs]
+        actions = _pick(probs, [self._rng(s) for s in sl] if self.sample else None)
         for m, (_, step, out) in zip(self.members, outs):
             m._commit(sl, step, out, actions)
         return actions

@@ -46,7 +46,7 @@ from scenarios.datasets import NDHInstance, R2RPath
 from scenarios.errors import ScenarioError
 from scenarios.graph import wrap_angle
 from scenarios.scene import DialogTurn, Game, Scene
-from scenarios.sets import GameSet
+from scenarios.sets import GameSet, load_game_set
 
 __all__ = [
     "SUPERVISION",
@@ -157,8 +157,6 @@ def procedural_examples(
     n_houses: int, seed: int, mode: str, lookahead: int = 5, max_steps: int = 40
 ) -> tuple[list[NavExample], dict[str, Scene]]:
     """Dialogs played by the scripted agents on ``procedural:N:SEED`` houses (:func:`scripted_examples`)."""
-    from scenarios.sets import load_game_set
-
     gs = load_game_set(f"procedural:{n_houses}:{seed}")
     return scripted_examples(gs, seed, mode, "procedural", lookahead, max_steps), dict(gs.scenes)
 

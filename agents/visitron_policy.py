@@ -310,9 +310,12 @@ class VisitronEnsemble:
         self.seed_offset = int(seed_offset)
         self._rngs: dict[int, np.random.Generator] = {}
 
-    def _rng(self, s: int, seed: int = 0) -> np.random.Generator:
+    def _new_rng(self, seed: int) -> np.random.Generator:
+        return np.random.default_rng([11, self.seed_offset & 0xFFFFFFFF, seed & 0xFFFFFFFF])
+
+    def _rng(self, s: int) -> np.random.Generator:
         if s not in self._rngs:
-            self._rngs[s] = np.random.default_rng([11, self.seed_offset & 0xFFFFFFFF, seed & 0xFFFFFFFF])
+            self._rngs[s] = self._new_rng(0)
         return self._rngs[s]
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
@@ -320,8 +323,7 @@ class VisitronEnsemble:
         if fresh:
             self._rngs = {}
         for s, seed in pairs:
-            self._rngs.pop(s, None)
-            self._rng(s, seed)
+            self._rngs[s] = self._new_rng(seed)
         for m in self.members:
             m.reset(seeds, slots)
 

@@ -149,6 +149,7 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
         build_text,
         collate_text,
         featurize_steps,
+        new_memories,
         tags_of,
         visual_tokens,
     )
@@ -180,19 +181,20 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
         def encode(
             dialog: str, obs: Mapping[str, Any], tags: str, target: str = game.target
         ) -> tuple[Any, Any, Any]:
-            item = build_text(
-                tokenizer, target, dialog, tags_of(tags), cfg.max_text_tokens, cfg.max_tag_tokens
-            )
+            text = dialog if cfg.use_dialog else ""
+            item = build_text(tokenizer, target, text, tags_of(tags), cfg.max_text_tokens, cfg.max_tag_tokens)
             s = obs["state"]
-            enc = model.encode(
-                collate_text([item], [visual_tokens(obs["observation"], float(s[2]), float(s[3]))])
-            )
+            vis = visual_tokens(obs["observation"], float(s[2]), float(s[3]), target, cfg.target_channel)
+            enc = model.encode(collate_text([item], [vis]))
             return enc.context, enc.mask, enc
 
+        mems = new_memories(cfg, 1)
         for t in range(len(path) - 1):
             obs = sim.observe(st)
             tags = st.tags_by_direction()
-            step = featurize_steps([obs], "viewpoint").to_torch()
+            step = featurize_steps(
+                [obs], "viewpoint", use_target=cfg.target_channel, memories=mems
+            ).to_torch()
             for after in (False, True):
                 dialog = visible_dialog(game, t, after)
                 if after and dialog == key:
@@ -209,6 +211,8 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
                     gids.append(game.game_id)
             a = teacher_toward(st, g.idx(path[t + 1]))
             state = DecoderState(out.state.h, out.state.c, model.next_prev(step, torch.tensor([a])))
+            if mems is not None:
+                mems[0].moved(obs, a)
             st.apply(a)
     if not xs:
         return LabelledSteps.empty(cfg.decoder_hidden)

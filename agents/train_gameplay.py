@@ -39,6 +39,7 @@ from torch import nn
 from agents.config import config_to_dict, describe_config, load_config
 from agents.visitron import (
     DecoderState,
+    VisitMemory,
     VisitronNavigator,
     build_text,
     collate_text,
@@ -151,6 +152,7 @@ class _Slot:
         self.h: torch.Tensor | None = None  # (D,)
         self.c: torch.Tensor | None = None  # (D,)
         self.prev: torch.Tensor | None = None
+        self.memory = VisitMemory()  # places visited (read when the model has visited_channel)
         self.logps: list[torch.Tensor] = []  # per decision: log-prob of the sampled action
         self.values: list[torch.Tensor] = []
         self.ents: list[torch.Tensor] = []
@@ -275,7 +277,9 @@ def _navigate(
         c=torch.stack([s.c for s in slots]),
         prev=torch.stack([s.prev for s in slots]),
     )
-    step = featurize_steps(obs, model.config.action_space, use_target=model.config.target_channel).to_torch()
+    cfg = model.config
+    mems = [s.memory for s in slots] if cfg.visited_channel else None
+    step = featurize_steps(obs, cfg.action_space, use_target=cfg.target_channel, memories=mems).to_torch()
     out = model.decode_step(ctx, cmask, step, state)
     logp = torch.log_softmax(out.logits, dim=-1)  # (B, A)
     probs = logp.exp()
@@ -316,6 +320,8 @@ def _navigate(
             s.h, s.c, s.prev = out.state.h[i], out.state.c[i], prev[i]
         else:
             s.h, s.c, s.prev = out.state.h[i].detach(), out.state.c[i].detach(), prev[i].detach()
+        if mems is not None:
+            s.memory.moved(obs[i], int(acts[i]))
         _reward(s, s.env.apply(int(acts[i])))
 
 

@@ -35,9 +35,17 @@ import torch.nn.functional as F
 
 from agents.config import check_lr_schedule, config_to_dict, describe_config, load_config, lr_at
 from agents.eval_navigator import default_data_dir, evaluate, load_scenes
-from agents.visitron import DecoderState, VisitronConfig, VisitronNavigator, build_model, featurize_steps
+from agents.visitron import (
+    DecoderState,
+    VisitronConfig,
+    VisitronNavigator,
+    build_model,
+    featurize_steps,
+    new_memories,
+)
 from agents.visitron_data import (
     SUPERVISION,
+    EnvDrop,
     NavExample,
     Simulator,
     cvdn_dialog_examples,
@@ -121,6 +129,8 @@ class NavigatorTrainConfig(VisitronConfig):
     "stop (validate, save) after this many minutes (0 = no limit)"
     features_tsv: str = ""
     "image-feature TSV (VLN format) instead of the semantic features; empty = semantic"
+    env_drop: float = 0.0
+    "environmental dropout (Tan et al. 2019), training only: per example, drop each object channel (semantic features: that object's tags as well) with this probability, the same at every step, as if the house had other furniture; 0 = off"
 
 
 #: Fields a resumed run may change: how long and how it runs, and the feedback from then on (a teacher
@@ -151,22 +161,26 @@ def student_loss(
     feedback: str,
     max_steps: int,
     rng: np.random.Generator,
+    env_drop: float = 0.0,
 ) -> torch.Tensor:
     """Student forcing: the agent takes its own (sampled or argmax) actions; the target at each step is
-    the shortest-path action toward the supervision path's end from where the agent is."""
+    the shortest-path action toward the supervision path's end from where the agent is. ``env_drop``:
+    as :func:`agents.visitron_data.teacher_batch`."""
     cfg = model.config
     states = [sim.state(ex, cfg.action_space) for ex in examples]
-    obs = [sim.observe(s) for s in states]
+    drops = [EnvDrop.draw(rng, cfg.feature_dim, env_drop, keep=e.target) for e in examples]
+    obs = [d.observe(sim.observe(s)) for d, s in zip(drops, states)]
     items = [
-        encoder_inputs(tokenizer, cfg, e.target, e.dialog, s.tags_by_direction(), o)
-        for e, s, o in zip(examples, states, obs)
+        encoder_inputs(tokenizer, cfg, e.target, e.dialog, d.tags(s.tags_by_direction()), o)
+        for e, d, s, o in zip(examples, drops, states, obs)
     ]
     enc = model.encode(encoder_batch(tokenizer, cfg, items))
     dstate = model.init_state(enc)
     active = np.ones(len(states), dtype=bool)
+    mems = new_memories(cfg, len(states))
     total, count = torch.zeros(()), 0
     for _ in range(max_steps):
-        step = featurize_steps(obs, cfg.action_space, use_target=cfg.target_channel).to_torch()
+        step = featurize_steps(obs, cfg.action_space, use_target=cfg.target_channel, memories=mems).to_torch()
         out = model.decode_step(enc.context, enc.mask, step, dstate)
         tgt = torch.tensor(
             [s.oracle_action() if a else -100 for s, a in zip(states, active)], dtype=torch.long
@@ -183,11 +197,13 @@ def student_loss(
         dstate = DecoderState(out.state.h, out.state.c, model.next_prev(step, a))
         for i, s in enumerate(states):
             if active[i]:
+                if mems is not None:
+                    mems[i].moved(obs[i], acts[i])
                 s.apply(acts[i])
                 if s.done:
                     active[i] = False
                 else:
-                    obs[i] = sim.observe(s)
+                    obs[i] = drops[i].observe(sim.observe(s))
         if not active.any():
             break
     return total / max(count, 1)
@@ -255,7 +271,8 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
     last, best = out / "last", out / "best"
     resume = (last / "trainer_state.pt").is_file()
     if resume and saved_cfg.is_file():
-        old = json.loads(saved_cfg.read_text())
+        # fields added since that run was started take their defaults
+        old = {**config_to_dict(NavigatorTrainConfig()), **json.loads(saved_cfg.read_text())}
         diff = sorted(
             k for k in set(old) | set(cfg_dict) if k not in _RESUMABLE and old.get(k) != cfg_dict.get(k)
         )
@@ -392,10 +409,14 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
         ctx = torch.autocast("cpu", dtype=torch.bfloat16) if cfg.bf16 else _null()
         with ctx:
             if feedback == "teacher":
-                batch, targets = teacher_batch(exs, sim, tokenizer, model.config, cfg.train_max_steps)
+                batch, targets = teacher_batch(
+                    exs, sim, tokenizer, model.config, cfg.train_max_steps, env_drop=cfg.env_drop, rng=rng
+                )
                 loss = model(batch, targets)["loss"]
             else:
-                loss = student_loss(model, exs, sim, tokenizer, feedback, cfg.train_max_steps, rng)
+                loss = student_loss(
+                    model, exs, sim, tokenizer, feedback, cfg.train_max_steps, rng, env_drop=cfg.env_drop
+                )
         opt.zero_grad(set_to_none=True)
         loss.float().backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)

@@ -57,6 +57,8 @@ __all__ = [
     "visual_tokens",
     "target_channel",
     "tags_of",
+    "VisitMemory",
+    "new_memories",
     "SEG_SPECIAL",
     "SEG_TARGET",
     "SEG_QUESTION",
@@ -117,10 +119,17 @@ class VisitronConfig:
     "add a per-view 'the target object is tagged in this view' channel (semantic features only; 0 otherwise)"
     use_dialog: bool = True
     "read the dialog (or instruction); false = the target-only ablation (CVDN's t_o input): the text is only [TAR] target, in training and in play"
+    visited_channel: bool = False
+    "add a per-candidate 'already visited in this episode' flag (positions dead-reckoned from the navigator's own observations, :class:`VisitMemory`); viewpoint selection only"
 
     def __post_init__(self) -> None:
         if self.action_space not in ("viewpoint", "turn"):
             raise ScenarioError(f"action_space must be 'viewpoint' or 'turn', not {self.action_space!r}")
+        if self.visited_channel and self.action_space != "viewpoint":
+            raise ScenarioError(
+                "visited_channel: the flag is a candidate feature, which only viewpoint selection scores; "
+                "set action_space: viewpoint or visited_channel: false"
+            )
 
     @property
     def view_dim(self) -> int:
@@ -129,8 +138,9 @@ class VisitronConfig:
 
     @property
     def cand_dim(self) -> int:
-        """Per-candidate input: view feature + target channel + direction + distance + valid flag."""
-        return self.feature_dim + 1 + DIR_DIM + 2
+        """Per-candidate input: view feature + target channel + direction + distance + valid flag
+        (+ visited flag with ``visited_channel``)."""
+        return self.feature_dim + 1 + DIR_DIM + 2 + int(self.visited_channel)
 
     def architecture(self) -> dict[str, Any]:
         """The fields that fix the weights' shapes (all but ``init`` and ``max_steps``)."""
@@ -283,12 +293,58 @@ def _view_of(abs_heading: np.ndarray, elevation: np.ndarray) -> np.ndarray:
     return 12 * e + h
 
 
+class VisitMemory:
+    """Where one episode's navigator has been, dead-reckoned from its own observations.
+
+    Positions are integrated from the chosen candidate's ``[rel heading, rel elevation, distance]``
+    (relative to the agent's heading and camera elevation), the same in training, where the teacher's
+    path is replayed, and in play, where the env gives nothing but those rows; two positions within
+    ``radius`` metres are one place. :meth:`flags` says which candidates lead back to a visited place.
+    """
+
+    radius = 0.3
+
+    def __init__(self) -> None:
+        self.pos = np.zeros(3)
+        self.places: list[np.ndarray] = [self.pos.copy()]
+
+    @staticmethod
+    def _offsets(obs: Mapping[str, Any]) -> np.ndarray:
+        """(K, 3) metres from here to each candidate row."""
+        c = np.asarray(obs["candidates"], dtype=np.float64).reshape(-1, 4)
+        st = obs["state"]
+        h = float(st[2]) + c[:, 0]
+        e = float(st[3]) + c[:, 1]
+        flat = c[:, 2] * np.cos(e)
+        return np.stack([flat * np.sin(h), flat * np.cos(h), c[:, 2] * np.sin(e)], axis=1)
+
+    def flags(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """(K,) float32: 1 for each valid candidate whose position is one already visited."""
+        c = np.asarray(obs["candidates"], dtype=np.float64).reshape(-1, 4)
+        ends = self.pos + self._offsets(obs)  # (K, 3)
+        seen = np.stack(self.places)  # (N, 3)
+        near = (np.abs(ends[:, None, :] - seen[None]).max(axis=2) < self.radius).any(axis=1)
+        return (near & (c[:, 3] > 0.5)).astype(np.float32)
+
+    def moved(self, obs: Mapping[str, Any], action: int) -> None:
+        """Record viewpoint-selection ``action`` (``2 + k`` moves to candidate k; others stay)."""
+        if action >= 2:
+            self.pos = self.pos + self._offsets(obs)[action - 2]
+            if not (np.abs(np.stack(self.places) - self.pos).max(axis=1) < self.radius).any():
+                self.places.append(self.pos.copy())
+
+
+def new_memories(config: VisitronConfig, n: int) -> list[VisitMemory] | None:
+    """``n`` fresh :class:`VisitMemory` when the model reads the visited flag, else None."""
+    return [VisitMemory() for _ in range(n)] if config.visited_channel else None
+
+
 @dataclass
 class StepBatch:
     """Decoder inputs of one step for B episodes (numpy or torch)."""
 
     pano: Any  # (B, 36, F+1+128) views + target channel + direction relative to the agent
-    cand: Any  # (B, K, F+1+128+2) candidates: view feature, target channel, direction, distance, valid
+    cand: Any  # (B, K, F+1+128+2[+1]) candidates: view feature, target channel, direction, distance, valid[, visited]
     mask: Any  # (B, A) legal actions (ASK never legal here)
     bits: Any  # (B, 6) turn-based legality of left..stop (zeros in viewpoint selection)
 
@@ -301,9 +357,11 @@ def featurize_steps(
     action_space: str,
     n_cand: int | None = None,
     use_target: bool = True,
+    memories: Sequence[VisitMemory] | None = None,
 ) -> StepBatch:
     """Decoder inputs from navigator observations (the env's dict: observation, candidates, state,
-    target, action_mask). ``n_cand`` pads the candidates to at least that many (default: the batch's largest)."""
+    target, action_mask). ``n_cand`` pads the candidates to at least that many (default: the batch's
+    largest). With ``memories`` (one per observation) each candidate gets a last column: visited or not."""
     b = len(observations)
     feats = np.stack([np.asarray(o["observation"], dtype=np.float32) for o in observations])  # (B, 36, F)
     feats = np.concatenate(
@@ -324,7 +382,14 @@ def featurize_steps(
     views = _view_of(heading[:, None] + c[:, :, 0], elev[:, None] + c[:, :, 1])  # (B, K)
     cview = np.take_along_axis(feats, views[:, :, None], axis=1)  # (B, K, F)
     cdir = direction_embedding(c[:, :, 0], c[:, :, 1])  # (B, K, 128)
-    cand = np.concatenate([cview, cdir, c[:, :, 2:3], c[:, :, 3:4]], axis=2) * valid[:, :, None]
+    cols = [cview, cdir, c[:, :, 2:3], c[:, :, 3:4]]
+    if memories is not None:
+        seen = np.zeros((b, k, 1), dtype=np.float32)
+        for i, (m, o) in enumerate(zip(memories, observations)):
+            f = m.flags(o)
+            seen[i, : len(f), 0] = f
+        cols.append(seen)
+    cand = np.concatenate(cols, axis=2) * valid[:, :, None]
     if action_space == "viewpoint":
         mask = np.zeros((b, 2 + k), dtype=bool)
         for i, o in enumerate(observations):

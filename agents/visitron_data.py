@@ -12,6 +12,7 @@ play featurize identically (:func:`agents.visitron.featurize_steps`).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ import torch
 from agents.visitron import (
     EncoderBatch,
     StepBatch,
+    VisitMemory,
     VisitronConfig,
     build_text,
     collate_text,
@@ -51,6 +53,7 @@ from scenarios.sets import GameSet, load_game_set
 __all__ = [
     "SUPERVISION",
     "NavExample",
+    "EnvDrop",
     "dialog_text",
     "supervision_path",
     "ndh_examples",
@@ -351,15 +354,85 @@ def encoder_batch(
     return collate_text([i[0] for i in items], [i[1] for i in items], pad_to=pad_to)
 
 
+@dataclass(frozen=True)
+class EnvDrop:
+    """Environmental dropout (Tan et al. 2019, "Learning to Navigate Unseen Environments: Back
+    Translation with Environmental Dropout"): one episode sees its house with some feature channels
+    removed, the same ones at every step, as if it were a house it has not seen.
+
+    With the semantic features (:data:`scenarios.features.OBJECT_VOCAB` multi-hot + 3 elevation dims) a
+    dropped channel is an object: its multi-hot entry is zeroed in every view and its name leaves the
+    tags text, so both of the model's views of the room agree. Other features (image TSVs) drop
+    channels as dropout does (kept ones scaled by 1/(1-p)). :meth:`none` changes nothing.
+    """
+
+    scale: np.ndarray | None = None  # (F,) per-channel multiplier; None = identity
+    names: frozenset[str] = frozenset()  # object names removed from the tags text
+
+    @classmethod
+    def none(cls) -> EnvDrop:
+        return cls()
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator | None, feature_dim: int, p: float, keep: str = "") -> EnvDrop:
+        """A random drop of each channel with probability ``p`` (``p == 0`` or no ``rng``: none); the
+        object ``keep`` (the episode's target) is never dropped."""
+        from scenarios.features import OBJECT_VOCAB
+
+        if p <= 0 or rng is None:
+            return cls()
+        if not 0 < p < 1:
+            raise ScenarioError(f"env_drop must be in [0, 1), not {p!r}")
+        n_obj = len(OBJECT_VOCAB)
+        if feature_dim == n_obj + 3:
+            gone = rng.random(n_obj) < p
+            gone &= np.array([n != keep.strip().lower().replace(" ", "") for n in OBJECT_VOCAB])
+            scale = np.ones(feature_dim, dtype=np.float32)
+            scale[:n_obj][gone] = 0.0
+            return cls(scale, frozenset(n for n, g in zip(OBJECT_VOCAB, gone) if g))
+        keep = rng.random(feature_dim) >= p
+        return cls((keep / (1.0 - p)).astype(np.float32))
+
+    def observe(self, obs: dict[str, Any]) -> dict[str, Any]:
+        """``obs`` with its per-view features dropped (a new dict; the input is left alone)."""
+        if self.scale is None:
+            return obs
+        return {**obs, "observation": np.asarray(obs["observation"], dtype=np.float32) * self.scale}
+
+    def tags(self, text: str) -> str:
+        """The tags text (``"ahead: sofa, tv; left: fridge"``) without the dropped objects."""
+        if not self.names:
+            return text
+        parts = []
+        for part in text.split(";"):
+            where, sep, names = part.partition(":")
+            kept = [
+                n.strip()
+                for n in (names if sep else part).split(",")
+                if n.strip() and n.strip() not in self.names
+            ]
+            if kept:
+                parts.append(f"{where.strip()}: {', '.join(kept)}" if sep else ", ".join(kept))
+        return "; ".join(parts)
+
+
 def teacher_batch(
-    examples: Sequence[NavExample], sim: Simulator, tokenizer: Any, cfg: VisitronConfig, max_steps: int
+    examples: Sequence[NavExample],
+    sim: Simulator,
+    tokenizer: Any,
+    cfg: VisitronConfig,
+    max_steps: int,
+    env_drop: float = 0.0,
+    rng: np.random.Generator | None = None,
 ) -> tuple[dict[str, Any], torch.Tensor]:
     """Teacher-forced batch: follow each example's path (then STOP) in the env's rules, recording the
-    observations and actions. Returns (batch for :meth:`VisitronNavigator.forward`, targets (B, T))."""
+    observations and actions. Returns (batch for :meth:`VisitronNavigator.forward`, targets (B, T)).
+    ``env_drop`` > 0 (with ``rng``): each example sees its house through its own :class:`EnvDrop`."""
     space = cfg.action_space
     per_obs: list[list[dict]] = []
     per_act: list[list[int]] = []
     enc_items = []
+    mems: list[VisitMemory] = []
     for ex in examples:
         st = sim.state(ex, space)
         g = st.graph
@@ -367,16 +440,23 @@ def teacher_batch(
         i = 0
         obs_l: list[dict] = []
         act_l: list[int] = []
+        mem = VisitMemory()
+        drop = EnvDrop.draw(rng, cfg.feature_dim, env_drop, keep=ex.target)
         for _ in range(max_steps):
-            obs = sim.observe(st)
+            obs = drop.observe(sim.observe(st))
             if not obs_l:
                 enc_items.append(
-                    encoder_inputs(tokenizer, cfg, ex.target, ex.dialog, st.tags_by_direction(), obs)
+                    encoder_inputs(
+                        tokenizer, cfg, ex.target, ex.dialog, drop.tags(st.tags_by_direction()), obs
+                    )
                 )
             nxt = path[i + 1] if i + 1 < len(path) else st.pos
             a = teacher_toward(st, nxt)
             obs_l.append(obs)
             act_l.append(a)
+            if cfg.visited_channel:  # the flags as the agent saw them at this step, before moving
+                mems.append(copy.deepcopy(mem))
+                mem.moved(obs, a)
             st.apply(a)
             if st.done:
                 break
@@ -388,7 +468,9 @@ def teacher_batch(
     n_t = max(len(a) for a in per_act)
     flat = [o for ol in per_obs for o in ol]
     k = max(len(o["candidates"]) for o in flat)
-    fs = featurize_steps(flat, space, n_cand=k, use_target=cfg.target_channel)
+    fs = featurize_steps(
+        flat, space, n_cand=k, use_target=cfg.target_channel, memories=mems if cfg.visited_channel else None
+    )
     a_dim = fs.mask.shape[1]
     pano = np.zeros((b, n_t) + fs.pano.shape[1:], dtype=np.float32)
     cand = np.zeros((b, n_t) + fs.cand.shape[1:], dtype=np.float32)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,7 @@ import torch
 from agents.visitron import (
     DecoderState,
     StepBatch,
+    VisitMemory,
     VisitronNavigator,
     build_text,
     collate_text,
@@ -29,6 +30,7 @@ from agents.visitron import (
     visual_tokens,
 )
 from gameplay.policy import reset_pairs, slot_ids
+from gameplay.state import T_FORWARD, T_STOP
 
 __all__ = ["VisitronNavigatorPolicy", "VisitronEnsemble", "visitron_navigator", "split_checkpoints"]
 
@@ -53,6 +55,8 @@ class _Slot:
     h: torch.Tensor | None = None  # (D,)
     c: torch.Tensor | None = None  # (D,)
     prev: torch.Tensor | None = None  # (F+130,) or () previous action input
+    memory: VisitMemory = field(default_factory=VisitMemory)  # places visited (visited_channel)
+    moves: int = 0  # moves made this episode (for min_moves)
 
 
 class VisitronNavigatorPolicy:
@@ -64,6 +68,8 @@ class VisitronNavigatorPolicy:
         seed_offset: shifts the per-episode random streams (sampling only).
         bf16: run under bf16 autocast on CPU.
         reencode_every_step: run the encoder at every step (the naive baseline of the benchmark).
+        min_moves: no STOP before this many moves in an episode (a decoding constraint, as the scripted
+            explorer's ``min_steps``; 0 = the model alone decides). STOP stays legal when nothing else is.
         model, tokenizer: an in-memory model (training-time validation).
     """
 
@@ -74,6 +80,7 @@ class VisitronNavigatorPolicy:
         seed_offset: int | str = 0,
         bf16: bool | str = False,
         reencode_every_step: bool | str = False,
+        min_moves: int | str = 0,
         model: VisitronNavigator | None = None,
         tokenizer: Any = None,
     ):
@@ -94,6 +101,9 @@ class VisitronNavigatorPolicy:
         self.seed_offset = int(seed_offset)
         self.bf16 = _as_bool(bf16)
         self.reencode = _as_bool(reencode_every_step)
+        self.min_moves = int(min_moves)
+        if self.min_moves < 0:
+            raise ValueError(f"visitron navigator: min_moves must be >= 0, not {min_moves!r}")
         self._slots: dict[int, _Slot] = {}
 
     # ------------------------------------------------------------------ Policy protocol
@@ -116,7 +126,7 @@ class VisitronNavigatorPolicy:
         probs, step, out = self._step(observations, sl)
         rngs = [self._slot(s).rng for s in sl] if self.sample else None
         actions = _pick(probs, rngs)
-        self._commit(sl, step, out, actions)
+        self._commit(sl, observations, step, out, actions)
         return actions
 
     def action_probs(
@@ -162,12 +172,26 @@ class VisitronNavigatorPolicy:
 
     _slot_ids = staticmethod(slot_ids)
 
-    def _commit(self, sl: list[int], step: StepBatch, out: Any, actions: Sequence[int]) -> None:
-        """Advance the slots' decoder state past the decoder step ``out`` that took ``actions``."""
+    def _commit(
+        self,
+        sl: list[int],
+        observations: Sequence[Mapping[str, Any]],
+        step: StepBatch,
+        out: Any,
+        actions: Sequence[int],
+    ) -> None:
+        """Advance the slots' decoder state (and visit memory) past the decoder step ``out`` that took
+        ``actions`` at ``observations``."""
         prev = self.model.next_prev(step, torch.tensor(list(actions), dtype=torch.long))
         for i, s in enumerate(sl):
             st = self._slot(s)
             st.h, st.c, st.prev = out.state.h[i], out.state.c[i], prev[i]
+            if self.cfg.visited_channel:
+                st.memory.moved(observations[i], int(actions[i]))
+            st.moves += int(self._is_move(int(actions[i])))
+
+    def _is_move(self, action: int) -> bool:
+        return action >= 2 if self.action_space == "viewpoint" else action == T_FORWARD
 
     def _check(self, obs: Mapping[str, Any]) -> None:
         n, k = len(obs["action_mask"]), len(obs["candidates"])
@@ -241,8 +265,9 @@ class VisitronNavigatorPolicy:
             c=torch.stack([st.c for st in slots]),
             prev=torch.stack([st.prev for st in slots]),
         )
+        mems = [st.memory for st in slots] if self.cfg.visited_channel else None
         step: StepBatch = featurize_steps(
-            observations, self.action_space, use_target=self.cfg.target_channel
+            observations, self.action_space, use_target=self.cfg.target_channel, memories=mems
         ).to_torch()
         with self._autocast():
             out = self.model.decode_step(ctx, cmask, step, state)
@@ -253,6 +278,11 @@ class VisitronNavigatorPolicy:
         full = np.zeros((b, n_act))
         w = min(n_act, probs.shape[1])
         full[:, :w] = probs[:, :w]
+        if self.min_moves:
+            stop = 0 if self.action_space == "viewpoint" else T_STOP
+            early = np.array([st.moves < self.min_moves for st in slots])
+            others = full.sum(axis=1) - full[:, stop] > 0
+            full[early & others, stop] = 0.0
         full /= full.sum(axis=1, keepdims=True)
         return full, step, out
 
@@ -298,11 +328,11 @@ class VisitronEnsemble:
         self.members = [VisitronNavigatorPolicy(p, **options) for p in paths]
         first = self.members[0].cfg
         for path, m in zip(paths[1:], self.members[1:]):
-            for field in ("action_space", "feature_dim", "max_steps"):
-                if getattr(m.cfg, field) != getattr(first, field):
+            for name in ("action_space", "feature_dim", "max_steps"):
+                if getattr(m.cfg, name) != getattr(first, name):
                     raise ValueError(
-                        f"visitron ensemble: {path} has {field}={getattr(m.cfg, field)!r} but {paths[0]} has "
-                        f"{getattr(first, field)!r}; ensemble members must agree on it"
+                        f"visitron ensemble: {path} has {name}={getattr(m.cfg, name)!r} but {paths[0]} has "
+                        f"{getattr(first, name)!r}; ensemble members must agree on it"
                     )
         self.cfg = first
         self.action_space = first.action_space
@@ -344,7 +374,7 @@ class VisitronEnsemble:
         probs, outs = self._steps(observations, sl)
         actions = _pick(probs, [self._rng(s) for s in sl] if self.sample else None)
         for m, (_, step, out) in zip(self.members, outs):
-            m._commit(sl, step, out, actions)
+            m._commit(sl, observations, step, out, actions)
         return actions
 
     def action_probs(

@@ -201,7 +201,7 @@ def test_ensemble_averages_members_and_plays(tok, tmp_path):
         act = ens.act([obs])
         for m in singles:  # advance the singles past the ensemble's action
             probs, step, out = m._step([obs], [0])
-            m._commit([0], step, out, act)
+            m._commit([0], [obs], step, out, act)
         raw.step(act[0])
         if raw.state.done:
             break
@@ -272,6 +272,7 @@ def test_train_command_runs_validates_and_resumes(tmp_path, data_dir):
         procedural_weight=0.3,
         ndh_goal="goal",
         threads=0,
+        env_drop=0.3,
     )
     out = tmp_path / "run"
     s = train(cfg, data_dir, out, quiet=True)
@@ -282,7 +283,13 @@ def test_train_command_runs_validates_and_resumes(tmp_path, data_dir):
     assert test_scans and not (test_scans & train_scans)
     rows = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [r["iter"] for r in rows] == [3, 6] and "val_gp" in rows[0]
-    s2 = train(dataclasses.replace(cfg, iters=9), data_dir, out, quiet=True)  # resumes at 6
+    saved = json.loads((out / "train_config.json").read_text())
+    del saved["visited_channel"]  # a run started before that field existed resumes with its default
+    (out / "train_config.json").write_text(json.dumps(saved))
+    # resumes at 6, switching to student forcing (with the same environmental dropout)
+    s2 = train(
+        dataclasses.replace(cfg, iters=9, feedback="sample", student_after=6), data_dir, out, quiet=True
+    )
     assert s2["iters"] == 9
     rows = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [r["iter"] for r in rows] == [3, 6, 9]
@@ -363,3 +370,114 @@ def test_target_only_ablation_ignores_the_dialog(tok, tmp_path):
         pol.reset([1])
         p_talk, p_quiet = pol.action_probs([talk]), pol.action_probs([obs])
         assert np.allclose(p_talk, p_quiet) is (not use_dialog)
+
+
+def test_visit_memory_flags_the_places_the_episode_has_been(proc):
+    """Dead-reckoned from the observations alone, the visited flags equal the graph's truth along a
+    random walk with backtracking, and teacher batches carry them as the candidates' last column."""
+    from agents.visitron import VisitMemory, featurize_steps
+
+    examples, sim = proc
+    rng = np.random.default_rng(3)
+    st = sim.state(examples[0], "viewpoint")
+    mem, been = VisitMemory(), {st.pos}
+    for _ in range(25):
+        obs = sim.observe(st)
+        cands = st.candidates()
+        truth = [float(int(c) in been) for c in cands]
+        assert mem.flags(obs)[: len(cands)].tolist() == truth
+        a = 2 + int(rng.integers(len(cands)))
+        mem.moved(obs, a)
+        st.apply(a)
+        been.add(st.pos)
+    assert len(mem.places) == len(been)
+    assert sum(truth) > 0  # the walk came back somewhere
+
+    obs = sim.observe(st)
+    plain = featurize_steps([obs], "viewpoint")
+    marked = featurize_steps([obs], "viewpoint", memories=[mem])
+    assert marked.cand.shape[-1] == plain.cand.shape[-1] + 1
+    assert np.array_equal(marked.cand[0, :, :-1], plain.cand[0])
+    cfg = VisitronConfig(visited_channel=True, **TINY)
+    assert cfg.cand_dim == VisitronConfig(**TINY).cand_dim + 1
+    with pytest.raises(Exception, match="visited_channel"):
+        VisitronConfig(visited_channel=True, action_space="turn")
+
+
+def test_visited_channel_trains_and_plays(tok, proc, tmp_path):
+    """A model with the visited flag: teacher batches flag the node just left (never the next one),
+    the policy plays it in the env, and the flag changes its choice when a candidate is marked."""
+    from gameplay.env import env, raw_env
+    from gameplay.play import play_episode
+    from gameplay.policy import make_lineup
+
+    examples, sim = proc
+    torch.manual_seed(0)
+    model = build_model(VisitronConfig(visited_channel=True, **TINY), tok)
+    batch, targets = teacher_batch(examples[:8], sim, tok, model.config, max_steps=30)
+    cand = batch["steps"].cand  # (B, T, K, C)
+    seen = cand[..., -1]
+    assert float(seen[:, 0].sum()) == 0.0  # nothing visited at the first step
+    assert float(seen[:, 1:].sum()) > 0  # the node just left is flagged afterwards
+    k = (targets - 2).clamp(min=0)
+    chosen = torch.gather(seen, 2, k[..., None])[..., 0]
+    assert float(chosen[targets >= 2].sum()) == 0.0  # shortest paths never go back
+    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
+    first = float(model(batch, targets)["loss"].detach())
+    for _ in range(15):
+        loss = model(batch, targets)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(loss.detach()) < first
+
+    model.save_pretrained(tmp_path / "ck", tok)
+    lineup = make_lineup(f"visitron:{tmp_path / 'ck'}", "template", "template")
+    pol = lineup["navigator"]
+    rec = play_episode(env(games="procedural:1", mode="regular", max_steps=12), lineup, seed=3, game=0)
+    assert rec.metrics["steps"] >= 1
+    assert len(pol._slot(0).memory.places) > 1  # the memory followed the moves
+    pol.reset([5])
+    e = raw_env(games="procedural:1", mode="general", max_steps=8)
+    e.reset(seed=5, options={"game": 0})
+    obs = dict(e.observe("navigator"))
+    before = pol.action_probs([obs])
+    pol._slot(0).memory.places.append(pol._slot(0).memory._offsets(obs)[0].copy())
+    after = pol.action_probs([obs])
+    assert not np.allclose(before, after)
+
+
+def test_env_drop_removes_the_same_objects_from_features_and_tags(tok, proc):
+    """Environmental dropout: an episode's dropped objects vanish from every view's features and from
+    the tags text at every step, the target is never dropped, and p = 0 changes nothing."""
+    from agents.visitron_data import EnvDrop
+    from scenarios.features import OBJECT_VOCAB
+
+    rng = np.random.default_rng(0)
+    d = EnvDrop.draw(rng, len(OBJECT_VOCAB) + 3, 0.5, keep="plant")
+    assert d.names and "plant" not in d.names and d.scale[-3:].tolist() == [1, 1, 1]
+    assert {OBJECT_VOCAB[k] for k in np.flatnonzero(d.scale == 0)} == set(d.names)
+    gone = sorted(d.names)[:2]
+    text = f"ahead: {gone[0]}, plant; left: {gone[1]}; behind: sofa"
+    kept = d.tags(text)
+    assert gone[0] not in kept and gone[1] not in kept and "plant" in kept
+    assert EnvDrop.draw(rng, 84, 0.0).tags(text) == text and EnvDrop.none().observe({"a": 1}) == {"a": 1}
+    dense = EnvDrop.draw(np.random.default_rng(1), 16, 0.25)
+    assert np.allclose(dense.scale * (dense.scale - 1 / 0.75), 0) and (dense.scale == 0).any()
+    with pytest.raises(Exception, match="env_drop"):
+        EnvDrop.draw(rng, 84, 1.0)
+
+    examples, sim = proc
+    cfg = VisitronConfig(**TINY)
+    plain, t0 = teacher_batch(examples[:6], sim, tok, cfg, max_steps=30)
+    drop, t1 = teacher_batch(examples[:6], sim, tok, cfg, 30, env_drop=0.5, rng=np.random.default_rng(2))
+    assert torch.equal(t0, t1)  # the same paths and actions
+    a, b = plain["steps"].pano.numpy(), drop["steps"].pano.numpy()
+    assert not np.array_equal(a, b)
+    steps = t0 != -100
+    for i in range(len(a)):
+        x, y = a[i][steps[i]], b[i][steps[i]]  # (T, 36, C)
+        same = np.all(x == y, axis=(0, 1))
+        zeroed = np.all(y == 0, axis=(0, 1))
+        assert np.all(same | zeroed)  # each channel kept or gone for the whole episode
+    assert not torch.equal(plain["encoder"].input_ids, drop["encoder"].input_ids)  # tags text as well

@@ -30,7 +30,6 @@ from agents.visitron import (
     visual_tokens,
 )
 from gameplay.policy import reset_pairs, slot_ids
-from gameplay.state import T_FORWARD, T_STOP
 
 __all__ = ["VisitronNavigatorPolicy", "VisitronEnsemble", "visitron_navigator", "split_checkpoints"]
 
@@ -56,7 +55,6 @@ class _Slot:
     c: torch.Tensor | None = None  # (D,)
     prev: torch.Tensor | None = None  # (F+130,) or () previous action input
     memory: VisitMemory = field(default_factory=VisitMemory)  # places visited (visited_channel)
-    moves: int = 0  # moves made this episode (for min_moves)
 
 
 class VisitronNavigatorPolicy:
@@ -68,8 +66,6 @@ class VisitronNavigatorPolicy:
         seed_offset: shifts the per-episode random streams (sampling only).
         bf16: run under bf16 autocast on CPU.
         reencode_every_step: run the encoder at every step (the naive baseline of the benchmark).
-        min_moves: no STOP before this many moves in an episode (a decoding constraint, as the scripted
-            explorer's ``min_steps``; 0 = the model alone decides). STOP stays legal when nothing else is.
         model, tokenizer: an in-memory model (training-time validation).
     """
 
@@ -80,7 +76,6 @@ class VisitronNavigatorPolicy:
         seed_offset: int | str = 0,
         bf16: bool | str = False,
         reencode_every_step: bool | str = False,
-        min_moves: int | str = 0,
         model: VisitronNavigator | None = None,
         tokenizer: Any = None,
     ):
@@ -101,9 +96,6 @@ class VisitronNavigatorPolicy:
         self.seed_offset = int(seed_offset)
         self.bf16 = _as_bool(bf16)
         self.reencode = _as_bool(reencode_every_step)
-        self.min_moves = int(min_moves)
-        if self.min_moves < 0:
-            raise ValueError(f"visitron navigator: min_moves must be >= 0, not {min_moves!r}")
         self._slots: dict[int, _Slot] = {}
 
     # ------------------------------------------------------------------ Policy protocol
@@ -188,10 +180,6 @@ class VisitronNavigatorPolicy:
             st.h, st.c, st.prev = out.state.h[i], out.state.c[i], prev[i]
             if self.cfg.visited_channel:
                 st.memory.moved(observations[i], int(actions[i]))
-            st.moves += int(self._is_move(int(actions[i])))
-
-    def _is_move(self, action: int) -> bool:
-        return action >= 2 if self.action_space == "viewpoint" else action == T_FORWARD
 
     def _check(self, obs: Mapping[str, Any]) -> None:
         n, k = len(obs["action_mask"]), len(obs["candidates"])
@@ -278,11 +266,6 @@ class VisitronNavigatorPolicy:
         full = np.zeros((b, n_act))
         w = min(n_act, probs.shape[1])
         full[:, :w] = probs[:, :w]
-        if self.min_moves:
-            stop = 0 if self.action_space == "viewpoint" else T_STOP
-            early = np.array([st.moves < self.min_moves for st in slots])
-            others = full.sum(axis=1) - full[:, stop] > 0
-            full[early & others, stop] = 0.0
         full /= full.sum(axis=1, keepdims=True)
         return full, step, out
 

@@ -390,8 +390,8 @@ class EnvDrop:
             scale = np.ones(feature_dim, dtype=np.float32)
             scale[:n_obj][gone] = 0.0
             return cls(scale, frozenset(n for n, g in zip(OBJECT_VOCAB, gone) if g))
-        keep = rng.random(feature_dim) >= p
-        return cls((keep / (1.0 - p)).astype(np.float32))
+        kept = rng.random(feature_dim) >= p
+        return cls((kept / (1.0 - p)).astype(np.float32))
 
     def observe(self, obs: dict[str, Any]) -> dict[str, Any]:
         """``obs`` with its per-view features dropped (a new dict; the input is left alone)."""

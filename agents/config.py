@@ -149,6 +149,21 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 
 
+def changed_fields(saved: dict[str, Any], cfg: Any, ignore: typing.Iterable[str] = ()) -> list[str]:
+    """The keys (sorted) where a run's saved config dict and config dataclass ``cfg`` disagree, except
+    ``ignore`` (what a resumed run may change). A field added since the run was saved counts as its
+    default, so older runs still resume; a saved key that is no longer a field counts as changed."""
+    now = config_to_dict(cfg)
+    defaults = {
+        f.name: f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        for f in dataclasses.fields(cfg)
+        if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+    }
+    old = {**defaults, **saved}
+    skip = set(ignore)
+    return sorted(k for k in set(old) | set(now) if k not in skip and old.get(k) != now.get(k))
+
+
 #: Learning-rate schedules of the training configs (``lr_schedule``).
 LR_SCHEDULES = ("constant", "cosine")
 

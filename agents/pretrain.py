@@ -39,7 +39,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from agents.config import config_to_dict, describe_config, load_config
+from agents.config import changed_fields, config_to_dict, describe_config, load_config
 from agents.pretrain_data import TAG_CLASSES, PretrainBatch, PretrainTuple, pretrain_batch, source_counts
 from agents.visitron import N_VIEWS, VISUAL_PROJECTION, VisitronConfig, VisitronNavigator, build_model
 from scenarios.errors import ScenarioError
@@ -285,8 +285,11 @@ def train(cfg: PretrainConfig, data_dir: Path, out: Path, quiet: bool = False) -
     cfg_dict = config_to_dict(cfg)
     saved_cfg, last = out / "pretrain_config.json", out / "last"
     resume = (last / "trainer_state.pt").is_file()
-    if resume and saved_cfg.is_file() and json.loads(saved_cfg.read_text()) != cfg_dict:
-        raise ScenarioError(f"{out} holds a run with a different config ({saved_cfg}); use another --out")
+    diff = changed_fields(json.loads(saved_cfg.read_text()), cfg) if resume and saved_cfg.is_file() else []
+    if diff:
+        raise ScenarioError(
+            f"{out} holds a run with a different config ({saved_cfg}: {', '.join(diff)} differ); use another --out"
+        )
     saved_cfg.write_text(json.dumps(cfg_dict, indent=2) + "\n")
     t0 = time.time()
 

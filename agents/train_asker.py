@@ -144,16 +144,8 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
     decoder state starts from the first encoding's [CLS] and advances with the human's moves, exactly as
     :class:`agents.visitron_policy.VisitronNavigatorPolicy` does in play.
     """
-    from agents.visitron import (
-        DecoderState,
-        build_text,
-        collate_text,
-        featurize_steps,
-        new_memories,
-        tags_of,
-        visual_tokens,
-    )
-    from agents.visitron_data import NavExample, teacher_toward
+    from agents.visitron import DecoderState, featurize_steps, new_memories, visited_flags
+    from agents.visitron_data import NavExample, encoder_batch, encoder_inputs, teacher_toward
     from scenarios.datasets import asking_labels
 
     cfg = model.config
@@ -178,30 +170,21 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
         ctx = cmask = state = None
         key = None
 
-        def encode(
-            dialog: str, obs: Mapping[str, Any], tags: str, target: str = game.target
-        ) -> tuple[Any, Any, Any]:
-            text = dialog if cfg.use_dialog else ""
-            item = build_text(tokenizer, target, text, tags_of(tags), cfg.max_text_tokens, cfg.max_tag_tokens)
-            s = obs["state"]
-            vis = visual_tokens(obs["observation"], float(s[2]), float(s[3]), target, cfg.target_channel)
-            enc = model.encode(collate_text([item], [vis]))
-            return enc.context, enc.mask, enc
-
         mems = new_memories(cfg, 1)
         for t in range(len(path) - 1):
             obs = sim.observe(st)
             tags = st.tags_by_direction()
             step = featurize_steps(
-                [obs], "viewpoint", use_target=cfg.target_channel, memories=mems
+                [obs], "viewpoint", use_target=cfg.target_channel, visited=visited_flags(mems, [obs])
             ).to_torch()
             for after in (False, True):
                 dialog = visible_dialog(game, t, after)
                 if after and dialog == key:
                     break  # nothing was asked here: the move uses the same decoder step
                 if dialog != key:
-                    ctx, cmask, enc = encode(dialog, obs, tags)
-                    key = dialog
+                    item = encoder_inputs(tokenizer, cfg, game.target, dialog, tags, obs)
+                    enc = model.encode(encoder_batch(tokenizer, cfg, [item]))
+                    ctx, cmask, key = enc.context, enc.mask, dialog
                     if state is None:
                         state = model.init_state(enc)
                 out = model.decode_step(ctx, cmask, step, state)

@@ -45,6 +45,7 @@ from agents.visitron import (
     collate_text,
     featurize_steps,
     tags_of,
+    visited_flags,
     visual_tokens,
 )
 
@@ -279,7 +280,9 @@ def _navigate(
     )
     cfg = model.config
     mems = [s.memory for s in slots] if cfg.visited_channel else None
-    step = featurize_steps(obs, cfg.action_space, use_target=cfg.target_channel, memories=mems).to_torch()
+    step = featurize_steps(
+        obs, cfg.action_space, use_target=cfg.target_channel, visited=visited_flags(mems, obs)
+    ).to_torch()
     out = model.decode_step(ctx, cmask, step, state)
     logp = torch.log_softmax(out.logits, dim=-1)  # (B, A)
     probs = logp.exp()

@@ -33,7 +33,14 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.config import check_lr_schedule, config_to_dict, describe_config, load_config, lr_at
+from agents.config import (
+    changed_fields,
+    check_lr_schedule,
+    config_to_dict,
+    describe_config,
+    load_config,
+    lr_at,
+)
 from agents.eval_navigator import default_data_dir, evaluate, load_scenes
 from agents.visitron import (
     DecoderState,
@@ -42,6 +49,7 @@ from agents.visitron import (
     build_model,
     featurize_steps,
     new_memories,
+    visited_flags,
 )
 from agents.visitron_data import (
     SUPERVISION,
@@ -180,7 +188,9 @@ def student_loss(
     mems = new_memories(cfg, len(states))
     total, count = torch.zeros(()), 0
     for _ in range(max_steps):
-        step = featurize_steps(obs, cfg.action_space, use_target=cfg.target_channel, memories=mems).to_torch()
+        step = featurize_steps(
+            obs, cfg.action_space, use_target=cfg.target_channel, visited=visited_flags(mems, obs)
+        ).to_torch()
         out = model.decode_step(enc.context, enc.mask, step, dstate)
         tgt = torch.tensor(
             [s.oracle_action() if a else -100 for s, a in zip(states, active)], dtype=torch.long
@@ -271,11 +281,7 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
     last, best = out / "last", out / "best"
     resume = (last / "trainer_state.pt").is_file()
     if resume and saved_cfg.is_file():
-        # fields added since that run was started take their defaults
-        old = {**config_to_dict(NavigatorTrainConfig()), **json.loads(saved_cfg.read_text())}
-        diff = sorted(
-            k for k in set(old) | set(cfg_dict) if k not in _RESUMABLE and old.get(k) != cfg_dict.get(k)
-        )
+        diff = changed_fields(json.loads(saved_cfg.read_text()), cfg, _RESUMABLE)
         if diff:
             raise ScenarioError(
                 f"{out} holds a run with a different config ({', '.join(diff)} differ); use another --out"

@@ -59,6 +59,7 @@ __all__ = [
     "tags_of",
     "VisitMemory",
     "new_memories",
+    "visited_flags",
     "SEG_SPECIAL",
     "SEG_TARGET",
     "SEG_QUESTION",
@@ -339,6 +340,14 @@ def new_memories(config: VisitronConfig, n: int) -> list[VisitMemory] | None:
     return [VisitMemory() for _ in range(n)] if config.visited_channel else None
 
 
+def visited_flags(
+    memories: Sequence[VisitMemory] | None, observations: Sequence[Mapping[str, Any]]
+) -> list[np.ndarray] | None:
+    """Each observation's candidate flags from its memory (the ``visited`` of :func:`featurize_steps`);
+    None without memories."""
+    return None if memories is None else [m.flags(o) for m, o in zip(memories, observations)]
+
+
 @dataclass
 class StepBatch:
     """Decoder inputs of one step for B episodes (numpy or torch)."""
@@ -357,11 +366,12 @@ def featurize_steps(
     action_space: str,
     n_cand: int | None = None,
     use_target: bool = True,
-    memories: Sequence[VisitMemory] | None = None,
+    visited: Sequence[np.ndarray] | None = None,
 ) -> StepBatch:
     """Decoder inputs from navigator observations (the env's dict: observation, candidates, state,
     target, action_mask). ``n_cand`` pads the candidates to at least that many (default: the batch's
-    largest). With ``memories`` (one per observation) each candidate gets a last column: visited or not."""
+    largest). With ``visited`` (per observation, its candidates' :meth:`VisitMemory.flags`) each
+    candidate gets a last column: visited or not."""
     b = len(observations)
     feats = np.stack([np.asarray(o["observation"], dtype=np.float32) for o in observations])  # (B, 36, F)
     feats = np.concatenate(
@@ -383,10 +393,9 @@ def featurize_steps(
     cview = np.take_along_axis(feats, views[:, :, None], axis=1)  # (B, K, F)
     cdir = direction_embedding(c[:, :, 0], c[:, :, 1])  # (B, K, 128)
     cols = [cview, cdir, c[:, :, 2:3], c[:, :, 3:4]]
-    if memories is not None:
+    if visited is not None:
         seen = np.zeros((b, k, 1), dtype=np.float32)
-        for i, (m, o) in enumerate(zip(memories, observations)):
-            f = m.flags(o)
+        for i, f in enumerate(visited):
             seen[i, : len(f), 0] = f
         cols.append(seen)
     cand = np.concatenate(cols, axis=2) * valid[:, :, None]

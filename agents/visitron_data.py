@@ -12,7 +12,6 @@ play featurize identically (:func:`agents.visitron.featurize_steps`).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -432,7 +431,7 @@ def teacher_batch(
     per_obs: list[list[dict]] = []
     per_act: list[list[int]] = []
     enc_items = []
-    mems: list[VisitMemory] = []
+    flags: list[np.ndarray] = []  # visited flags per step (visited_channel)
     for ex in examples:
         st = sim.state(ex, space)
         g = st.graph
@@ -455,7 +454,7 @@ def teacher_batch(
             obs_l.append(obs)
             act_l.append(a)
             if cfg.visited_channel:  # the flags as the agent saw them at this step, before moving
-                mems.append(copy.deepcopy(mem))
+                flags.append(mem.flags(obs))
                 mem.moved(obs, a)
             st.apply(a)
             if st.done:
@@ -469,7 +468,7 @@ def teacher_batch(
     flat = [o for ol in per_obs for o in ol]
     k = max(len(o["candidates"]) for o in flat)
     fs = featurize_steps(
-        flat, space, n_cand=k, use_target=cfg.target_channel, memories=mems if cfg.visited_channel else None
+        flat, space, n_cand=k, use_target=cfg.target_channel, visited=flags if cfg.visited_channel else None
     )
     a_dim = fs.mask.shape[1]
     pano = np.zeros((b, n_t) + fs.pano.shape[1:], dtype=np.float32)

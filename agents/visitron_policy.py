@@ -27,6 +27,7 @@ from agents.visitron import (
     collate_text,
     featurize_steps,
     tags_of,
+    visited_flags,
     visual_tokens,
 )
 from gameplay.policy import reset_pairs, slot_ids
@@ -255,7 +256,10 @@ class VisitronNavigatorPolicy:
         )
         mems = [st.memory for st in slots] if self.cfg.visited_channel else None
         step: StepBatch = featurize_steps(
-            observations, self.action_space, use_target=self.cfg.target_channel, memories=mems
+            observations,
+            self.action_space,
+            use_target=self.cfg.target_channel,
+            visited=visited_flags(mems, observations),
         ).to_torch()
         with self._autocast():
             out = self.model.decode_step(ctx, cmask, step, state)

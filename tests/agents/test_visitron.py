@@ -395,7 +395,7 @@ def test_visit_memory_flags_the_places_the_episode_has_been(proc):
 
     obs = sim.observe(st)
     plain = featurize_steps([obs], "viewpoint")
-    marked = featurize_steps([obs], "viewpoint", memories=[mem])
+    marked = featurize_steps([obs], "viewpoint", visited=[mem.flags(obs)])
     assert marked.cand.shape[-1] == plain.cand.shape[-1] + 1
     assert np.array_equal(marked.cand[0, :, :-1], plain.cand[0])
     cfg = VisitronConfig(visited_channel=True, **TINY)

@@ -112,7 +112,8 @@ def _episodes_per_s(policies, rules, n: int, batch: int | None) -> float:
 
 
 def run() -> dict:
-    from agents.baselines import TemplateGuide, TemplateQuestioner
+    from agents.scripted.guide import TemplateGuide
+    from agents.scripted.questioner import TemplateQuestioner
 
     out: dict = {}
     floor = _plain_loop()

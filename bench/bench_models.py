@@ -1,7 +1,8 @@
 """The VISITRON navigator's speed (random weights, CPU): teacher-forced training samples/s for the tiny
 (H128 L2) and MiniLM-size (H384 L6) encoders, each next to the naive way (the dialog re-encoded at every
-decoder step, text padded to 256 tokens) measured in the same run; and batched rollout episodes/s
-(32 episodes in lockstep) of the tiny policy in the env, next to a policy that re-encodes every step."""
+decoder step, text padded to 256 tokens) measured in the same run; batched rollout episodes/s
+(32 episodes in lockstep) of the tiny policy in the env, next to a policy that re-encodes every step;
+and game-play imitation (DAgger) collection moves/s and training samples/s."""
 
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ def _padded(batch: dict, n: int) -> dict:
     """The encoder text padded to ``n`` tokens (the naive fixed-length input)."""
     import torch
 
-    from agents.visitron import SEG_PAD, EncoderBatch
+    from agents.visitron.features import SEG_PAD, EncoderBatch
 
     e = batch["encoder"]
     pad = n - e.input_ids.shape[1]
@@ -61,11 +62,12 @@ def _padded(batch: dict, n: int) -> dict:
 def run() -> dict:
     import torch
 
-    from agents.baselines import TemplateGuide, TemplateQuestioner
+    from agents.scripted.guide import TemplateGuide
+    from agents.scripted.questioner import TemplateQuestioner
     from agents.text import load_tokenizer
-    from agents.visitron import VisitronConfig, build_model
-    from agents.visitron_data import Simulator, procedural_examples, teacher_batch
-    from agents.visitron_policy import VisitronNavigatorPolicy
+    from agents.visitron.data import Simulator, procedural_examples, teacher_batch
+    from agents.visitron.model import VisitronConfig, build_model
+    from agents.visitron.policy import VisitronNavigatorPolicy
     from gameplay.env import raw_env
     from gameplay.play import BatchRunner
     from scenarios.sets import load_game_set
@@ -109,8 +111,57 @@ def run() -> dict:
             recs = runner.run(eps)
             out[label] = round(len(recs) / (time.perf_counter() - t), 1)
         out["rollout_mean_steps"] = round(sum(r.metrics["steps"] for r in recs) / len(recs), 1)
+    out.update(_gameplay_imitation(tok))
     out["targets"] = TARGETS
     return out
+
+
+def _gameplay_imitation(tok) -> dict:
+    """Game-play imitation (``gameplay train dagger``), tiny model: labelled moves/s while collecting
+    (32 games in lockstep, mixed schedules, template partners, the learner acting) and training
+    samples/s (dialog states replayed with their moves, 48 a step), beside the teacher-forcing figure."""
+    import dataclasses
+    from pathlib import Path
+
+    from agents.dagger import train as dagger
+    from agents.dagger.batch import piece_batch
+    from agents.dagger.collect import Replay
+
+    cfg = dataclasses.replace(
+        dagger.DaggerConfig(**TINY), procedural_games="procedural:8:11", real_houses=False, batch_envs=32
+    )
+    games = dagger._load_games(cfg, None)
+    model, _, _ = dagger._build_model(cfg, Path("unused"), False)
+    nav, lineup = dagger._policies(cfg, model, tok)
+    runners = [dagger._runner(gs, lineup, cfg.batch_envs, mode="general", max_steps=40) for gs in games.train]
+    replay = Replay(100_000)
+    nav.beta = 0.0
+    t = time.perf_counter()
+    for rnd in range(3):
+        replay.extend(dagger._collect(runners, games, nav, dataclasses.replace(cfg, beta_start=0.0), rnd))
+    collect_s = time.perf_counter() - t
+    import numpy as np
+    import torch
+
+    rng = np.random.default_rng(0)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
+    model.train()
+    n, moves, iters = 48, 0, 4
+    t = time.perf_counter()
+    for _ in range(iters):
+        batch, targets = piece_batch(replay.sample(rng, n), tok, model.config, 40)
+        loss = model(batch, targets)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        moves += int((targets >= 0).sum())
+    train_s = time.perf_counter() - t
+    return {
+        "gameplay_collect_moves_per_s": round(replay.moves() / collect_s, 1),
+        "gameplay_train_samples_per_s": round(iters * n / train_s, 1),
+        "gameplay_train_moves_per_s": round(moves / train_s, 1),
+        "gameplay_replay_mean_moves_per_sample": round(replay.moves() / max(1, len(replay)), 2),
+    }
 
 
 if __name__ == "__main__":

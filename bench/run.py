@@ -13,7 +13,13 @@ import platform
 import time
 from pathlib import Path
 
-SUITES = ["bench.bench_scenarios", "bench.bench_gameplay", "bench.bench_tournament", "bench.bench_models"]
+SUITES = [
+    "bench.bench_scenarios",
+    "bench.bench_gameplay",
+    "bench.bench_tournament",
+    "bench.bench_rl",
+    "bench.bench_models",
+]
 
 
 def main() -> None:

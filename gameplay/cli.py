@@ -15,6 +15,8 @@ COMMAND_MODULES = [
     "gameplay.score",
     "gameplay.commands.train",
     "gameplay.commands.tournament",
+    "gameplay.commands.compare_asking",
+    "gameplay.commands.view",
 ]
 
 

@@ -12,8 +12,15 @@ With no arguments it gives a ready game in general game-play mode on procedural 
 
 Observations are ``Dict`` spaces: a numeric ``"observation"`` (the navigator's and questioner's 36
 per-view features; the guide's look-ahead steps as numbers) beside ``Text`` keys. Only the navigator,
-the one discrete actor, gets ``obs["action_mask"]``. At the end ``infos[agent]["record"]`` holds the
+the one discrete actor, gets ``obs["action_mask"]``, and ``obs["action_space"]`` says which action
+space it is in (``"viewpoint"`` or ``"turn"``). At the end ``infos[agent]["record"]`` holds the
 :class:`~gameplay.record.EpisodeRecord`.
+
+The arrays in observations are shared and read-only (memoised per decision point, the same objects at
+every visit and across resets): copy one before modifying it. ``state()`` is PettingZoo's global state
+(see :meth:`raw_env.state`); the rules object of the episode is ``raw_env.game``. There is no parallel
+API: turns are conditional (who moves next depends on the last action), so ``aec_to_parallel`` refuses.
+``navigator_env(...)`` is the navigator's single-agent ``gymnasium.Env`` (:mod:`gameplay.navigator_env`).
 """
 
 from __future__ import annotations
@@ -32,7 +39,14 @@ from gameplay.state import AGENTS, GameConfig, GameState, GameTables, IllegalAct
 from gameplay.wrappers import FastAssertOutOfBounds, FastOrderEnforcing
 from scenarios.sets import GameSet, load_game_set
 
-__all__ = ["env", "raw_env", "IllegalActionError", "TerminateIllegal", "DEFAULT_GAMES"]
+__all__ = [
+    "env",
+    "raw_env",
+    "navigator_env",
+    "IllegalActionError",
+    "TerminateIllegal",
+    "DEFAULT_GAMES",
+]
 
 DEFAULT_GAMES = "procedural:20"
 CHARSET = frozenset(string.printable)
@@ -50,6 +64,22 @@ def env(illegal_reward: float | None = None, **config: Any) -> AECEnv:
         e = TerminateIllegal(e, illegal_reward)
     e = FastAssertOutOfBounds(e)
     return FastOrderEnforcing(e)
+
+
+def navigator_env(**kwargs: Any) -> Any:
+    """The navigator alone as a ``gymnasium.Env`` (partners inside): a
+    :class:`gameplay.navigator_env.NavigatorEnv`; see that module for the arguments."""
+    from gameplay.navigator_env import NavigatorEnv
+
+    return NavigatorEnv(**kwargs)
+
+
+def __getattr__(name: str) -> Any:  # NavigatorEnv, NavigatorVectorEnv: imported on first use
+    if name in ("NavigatorEnv", "NavigatorVectorEnv"):
+        from gameplay import navigator_env as module
+
+        return getattr(module, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class raw_env(AECEnv):
@@ -108,10 +138,11 @@ class raw_env(AECEnv):
         }
         self._rng = np.random.default_rng()
         self._seed: int | None = None
-        self.state: GameState | None = None
+        self.game: GameState | None = None  # the rules object of the episode (not PettingZoo's state())
         self._cache: dict[tuple, tuple[np.ndarray, str, np.ndarray]] = {}
         self._guide_cache: dict[tuple, tuple[np.ndarray, str]] = {}
         self._tables: dict[str, GameTables] = {}
+        self._state_space: spaces.Box | None = None
 
     # ------------------------------------------------------------------ spaces
     def _make_observation_spaces(self) -> dict[str, spaces.Dict]:
@@ -126,7 +157,8 @@ class raw_env(AECEnv):
             "dialog": text(dialog_len),
             "tags": text(8192),
         }
-        nav = dict(seen, action_mask=spaces.Box(0, 1, (cfg.n_actions,), np.int8))
+        # the navigator is told its action space: with max_degree 5 both have 7 actions
+        nav = dict(seen, action_mask=spaces.Box(0, 1, (cfg.n_actions,), np.int8), action_space=text(16))
         guide = {
             "observation": spaces.Box(-_BIG, _BIG, (cfg.lookahead, 5), np.float32),
             "target": text(256),
@@ -138,6 +170,35 @@ class raw_env(AECEnv):
 
     def observation_space(self, agent: str) -> spaces.Dict:
         return self._obs_spaces[agent]
+
+    @property
+    def state_space(self) -> spaces.Box:
+        """The space of :meth:`state`: ``9 + 5 * lookahead`` float32 numbers."""
+        if self._state_space is None:
+            self._state_space = spaces.Box(-_BIG, _BIG, (9 + 5 * self.config.lookahead,), np.float32)
+        return self._state_space
+
+    def state(self) -> np.ndarray:
+        """PettingZoo's global state, for centralised critics: a fresh float32 vector holding the phase
+        (one-hot: navigator, questioner, guide; all 0 once over), steps / max_steps, turns / max_turns,
+        heading, elevation, the distance (m) to the goal region, whether the navigator is in it, and the
+        guide's look-ahead numbers (privileged: the shortest path). See :attr:`state_space`."""
+        st = self.game
+        if st is None:
+            raise RuntimeError("state() before reset()")
+        cfg = self.config
+        head = np.zeros(9, dtype=np.float32)
+        if st.current in AGENTS:
+            head[AGENTS.index(st.current)] = 1.0
+        head[3:] = (
+            st.steps / cfg.max_steps,
+            st.turns / cfg.max_turns,
+            st.heading,
+            st.elevation,
+            float(st.goal_dist[st.pos]),
+            float(st.in_goal[st.pos]),
+        )
+        return np.concatenate([head, self._guide_obs(st)["observation"].ravel()])
 
     def action_space(self, agent: str) -> spaces.Space:
         return self._act_spaces[agent]
@@ -153,14 +214,14 @@ class raw_env(AECEnv):
         tables = self._tables.get(game.game_id)
         if tables is None:
             tables = self._tables[game.game_id] = GameTables(scene, game, self.config)
-        self.state = GameState(scene, game, self.config, self.features, tables)
+        self.game = GameState(scene, game, self.config, self.features, tables)
         self.agents = list(self.possible_agents)
         self.rewards = dict.fromkeys(self.agents, 0.0)
         self._cumulative_rewards = dict.fromkeys(self.agents, 0.0)
         self.terminations = dict.fromkeys(self.agents, False)
         self.truncations = dict.fromkeys(self.agents, False)
         self.infos = {a: {} for a in self.agents}
-        self.agent_selection = self.state.current
+        self.agent_selection = self.game.current
         self._update_info()
 
     def _pick_game(self, which: Any):
@@ -181,7 +242,7 @@ class raw_env(AECEnv):
         if self.terminations[agent] or self.truncations[agent]:
             self._was_dead_step(action)
             return
-        st = self.state
+        st = self.game
         self._cumulative_rewards[agent] = 0.0
         reward = st.apply(action)
         for a in self.agents:
@@ -198,13 +259,13 @@ class raw_env(AECEnv):
         self._accumulate_rewards()
 
     def _update_info(self) -> None:
-        st = self.state
+        st = self.game
         if st.current == "navigator":
             self.infos["navigator"] = {"oracle_action": st.oracle_action()}
 
     # ------------------------------------------------------------------ observations
     def observe(self, agent: str) -> dict:
-        st = self.state
+        st = self.game
         if agent == "guide":
             return self._guide_obs(st)
         key = (st.game.scan, st.pos, st.heading, st.elevation)
@@ -229,6 +290,7 @@ class raw_env(AECEnv):
         }
         if agent == "navigator":
             obs["action_mask"] = st.action_mask()
+            obs["action_space"] = self.config.action_space
         return obs
 
     def _guide_obs(self, st: GameState) -> dict:
@@ -264,12 +326,12 @@ class raw_env(AECEnv):
                 "render() called without a render_mode; pass render_mode='ansi' or 'rgb_array'"
             )
             return None
-        if self.state is None:
+        if self.game is None:
             raise RuntimeError("render() before reset()")
         if self.render_mode == "human":  # a person at a terminal: print the ansi view
-            print(render_ansi(self.state), end="")
+            print(render_ansi(self.game), end="")
             return None
-        return render_ansi(self.state) if self.render_mode == "ansi" else render_rgb(self.state)
+        return render_ansi(self.game) if self.render_mode == "ansi" else render_rgb(self.game)
 
     def close(self) -> None:
         self._cache.clear()
@@ -290,10 +352,10 @@ class TerminateIllegal(wrappers.BaseWrapper):
         agent = base.agent_selection
         live = not (base.terminations[agent] or base.truncations[agent])
         if live and agent == "navigator":
-            mask = base.state.action_mask()
+            mask = base.game.action_mask()
             legal = isinstance(action, (int, np.integer)) and 0 <= action < len(mask) and mask[action]
             if not legal:
-                st = base.state
+                st = base.game
                 st._end(terminated=True)
                 rec = st.record(base._seed)
                 for a in base.agents:

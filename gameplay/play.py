@@ -100,7 +100,7 @@ class BatchRunner:
                 actions = policies[agent].act(obs, infos, slots)
                 for s, e, a in zip(slots, envs, actions):
                     e.step(a)
-                    if e.state.done:
+                    if e.game.done:
                         rec = e.infos[agent]["record"]
                         job = slot_job[s]
                         results[job] = rec

@@ -8,7 +8,9 @@ not depend on how episodes are batched), ``act(..., slots)`` acts in them.
 Names (``gameplay play --navigator NAME``) resolve at run time, so importing :mod:`gameplay` never
 imports :mod:`agents` or torch: a registered short name (``random``, ``template``...), a registered
 prefix with an argument (``visitron:CHECKPOINT``, ``visitron:DIR1+DIR2`` (an ensemble), ``seq2seq:CHECKPOINT``, ``every:4``), or any
-``module:Class`` (called with the options as keyword arguments).
+``module:Class`` (called with the options as keyword arguments). An asking policy may end in
+``,budget=N`` (``every:4,budget=3``, ``always,budget=2``): at most N questions per episode
+(:func:`split_budget`; ``agents.asking.policies.BudgetAsk`` counts them per slot).
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ __all__ = [
     "make_lineup",
     "slot_ids",
     "reset_pairs",
+    "split_budget",
     "REGISTRY",
     "PolicyNameError",
+    "BudgetSpecError",
 ]
 
 
@@ -89,34 +93,61 @@ class PolicyNameError(ScenarioError):
 #: role -> short name -> "module:attr" (a class or factory taking (arg, **options)).
 REGISTRY: dict[str, dict[str, str]] = {
     "navigator": {
-        "random": "agents.baselines:RandomNavigator",
-        "oracle": "agents.baselines:OracleNavigator",
-        "follower": "agents.baselines:FollowerNavigator",
-        "target-only": "agents.baselines:FollowerNavigator",
-        "human": "agents.human:HumanPolicy",
-        "visitron": "agents.visitron_policy:visitron_navigator",
+        "random": "agents.scripted.navigators:RandomNavigator",
+        "oracle": "agents.scripted.navigators:OracleNavigator",
+        "follower": "agents.scripted.navigators:FollowerNavigator",
+        "target-only": "agents.scripted.navigators:FollowerNavigator",
+        "human": "agents.scripted.human:HumanPolicy",
+        "visitron": "agents.visitron.policy:visitron_navigator",
     },
     "questioner": {
-        "template": "agents.baselines:TemplateQuestioner",
-        "human": "agents.human:HumanPolicy",
-        "seq2seq": "agents.seq2seq_policy:Seq2SeqPolicy",
+        "template": "agents.scripted.questioner:TemplateQuestioner",
+        "human": "agents.scripted.human:HumanPolicy",
+        "seq2seq": "agents.seq2seq.policy:Seq2SeqPolicy",
     },
     "guide": {
-        "template": "agents.baselines:TemplateGuide",
-        "random-answer": "agents.baselines:RandomAnswerGuide",
-        "human": "agents.human:HumanPolicy",
-        "seq2seq": "agents.seq2seq_policy:Seq2SeqPolicy",
+        "template": "agents.scripted.guide:TemplateGuide",
+        "random-answer": "agents.scripted.guide:RandomAnswerGuide",
+        "human": "agents.scripted.human:HumanPolicy",
+        "seq2seq": "agents.seq2seq.policy:Seq2SeqPolicy",
     },
     "asking": {
-        "never": "agents.asking:NeverAsk",
-        "always": "agents.asking:AlwaysAsk",
-        "every": "agents.asking:EveryK",
-        "random": "agents.asking:RandomAsk",
-        "uncertainty": "agents.asking:UncertaintyAsk",
-        "oracle": "agents.asking:OracleAsk",
-        "learned": "agents.asking:LearnedAsk",
+        "never": "agents.asking.policies:NeverAsk",
+        "always": "agents.asking.policies:AlwaysAsk",
+        "every": "agents.asking.policies:EveryK",
+        "random": "agents.asking.policies:RandomAsk",
+        "uncertainty": "agents.asking.policies:UncertaintyAsk",
+        "oracle": "agents.asking.policies:OracleAsk",
+        "learned": "agents.asking.policies:LearnedAsk",
+        "rl": "agents.asking.policies:RLAsk",
     },
 }
+
+
+class BudgetSpecError(PolicyNameError):
+    """A malformed ``,budget=N`` suffix of an asking-policy name."""
+
+
+def split_budget(name: str) -> tuple[str, int | None]:
+    """``"every:4,budget=3"`` -> ``("every:4", 3)``; a name without the suffix -> ``(name, None)``.
+
+    The budget is the most questions per episode (an integer >= 0); anything else after the last comma
+    that looks like ``key=value`` is a :class:`BudgetSpecError` naming the spec.
+    """
+    base, sep, opt = name.rpartition(",")
+    key, eq, value = opt.partition("=")
+    if not sep or not eq or not key.strip().isidentifier():
+        return name, None
+    if key.strip() != "budget":
+        raise BudgetSpecError(f"--asking {name!r}: unknown option {key.strip()!r}; the only one is budget=N")
+    try:
+        budget = int(value.strip())
+    except ValueError:
+        budget = -1
+    if budget < 0 or not base:
+        why = "no asking policy before it" if not base else f"N must be an integer >= 0, got {value!r}"
+        raise BudgetSpecError(f"--asking {name!r}: budget=N: {why}")
+    return base, budget
 
 
 def _load(target: str, what: str) -> Any:
@@ -141,6 +172,11 @@ def resolve(role: str, name: str | Any, **options: Any) -> Any:
         return name
     if role not in REGISTRY:
         raise PolicyNameError(f"unknown role {role!r}; roles: {sorted(REGISTRY)}")
+    if role == "asking":
+        base, budget = split_budget(name)
+        if budget is not None:
+            inner = resolve(role, base, **options)
+            return _load("agents.asking.policies:BudgetAsk", f"--asking {name!r}")(inner, budget)
     table = REGISTRY[role]
     head, sep, arg = name.partition(":")
     what = f"--{role} {name!r}"
@@ -167,7 +203,7 @@ def make_lineup(
     nav = resolve("navigator", navigator, **options.get("navigator", {}))
     if asking is not None:
         asker = resolve("asking", asking, **options.get("asking", {}))
-        wrap = _load("agents.asking:AskingNavigator", f"--asking {asking!r}")
+        wrap = _load("agents.asking.policies:AskingNavigator", f"--asking {asking!r}")
         nav = wrap(nav, asker)
     return {
         "navigator": nav,

@@ -76,6 +76,8 @@ class GameConfig:
     max_turns: int = 20
     max_steps: int | None = None
     "navigation actions before truncation (default 40 for viewpoint selection, 80 low-level actions turn-based)"
+    question_budget: int | None = None
+    "questions per episode: ASK is masked (and regular mode's schedule stops) once this many were asked; None = unlimited"
     question_cost: float = 0.0
     success_bonus: float = 3.0
     success_radius: float = 3.0
@@ -94,6 +96,9 @@ class GameConfig:
         for name in ("lookahead", "ask_every", "max_turns", "max_steps", "max_degree"):
             if getattr(self, name) < 1:
                 raise ValueError(f"GameConfig.{name} must be >= 1, not {getattr(self, name)}")
+        budget = self.question_budget
+        if budget is not None and (isinstance(budget, bool) or not isinstance(budget, int) or budget < 0):
+            raise ValueError(f"GameConfig.question_budget must be None or an integer >= 0, not {budget!r}")
 
     @property
     def n_actions(self) -> int:
@@ -216,7 +221,12 @@ class GameState:
         return self.graph.adj[self.pos]
 
     def can_ask(self) -> bool:
-        return self.config.mode == GENERAL and self.asked_at_step != self.steps
+        return self.config.mode == GENERAL and self.asked_at_step != self.steps and self.within_budget()
+
+    def within_budget(self) -> bool:
+        """Whether the episode may still ask: fewer questions so far than ``question_budget``."""
+        budget = self.config.question_budget
+        return budget is None or self.turns < budget
 
     def action_mask(self) -> np.ndarray:
         """int8 mask over the navigator's actions (read-only; memoised per decision point)."""
@@ -385,6 +395,7 @@ class GameState:
             self.config.mode == REGULAR
             and self.steps % self.config.ask_every == 0
             and self.asked_at_step != self.steps
+            and self.within_budget()
         ):
             return self._start_exchange()
         return 0.0

@@ -26,6 +26,7 @@ its viewpoints must be in the graph and its human path must follow edges.
 
 from __future__ import annotations
 
+import json
 import random
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
@@ -297,3 +298,20 @@ def split_by_house(games: Iterable[Game], fraction: float, seed: int = 0) -> tup
     n_held = min(len(scans), max(1 if fraction > 0 else 0, round(fraction * len(scans))))
     held = set(scans[:n_held])
     return [g for g in games if g.scan not in held], [g for g in games if g.scan in held]
+
+
+def house_splits(data_dir: str | Path) -> dict[str, list[str]]:
+    """The standard house splits of ``DATA/splits.json``: ``train``, ``val_unseen`` and ``test`` scans.
+
+    Only ``train`` houses may be trained, tuned or selected on; the others are reserved for evaluation.
+    """
+    path = Path(data_dir) / "splits.json"
+    if not path.is_file():
+        raise DataFileError(path, "house splits not found (expected the R2R/CVDN splits.json)")
+    try:
+        raw = json.loads(path.read_text())
+        return {k: [str(s) for s in raw[k]] for k in ("train", "val_unseen", "test")}
+    except (ValueError, KeyError, TypeError):
+        raise DataFileError(
+            path, "expected a JSON object with 'train', 'val_unseen' and 'test' lists of scans"
+        ) from None

@@ -41,6 +41,12 @@ def add_game_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-turns", type=int, default=20)
     p.add_argument("--max-steps", type=int, default=None, help="default 40 (viewpoint) or 80 (turn-based)")
     p.add_argument("--question-cost", type=float, default=0.0)
+    p.add_argument(
+        "--question-budget",
+        type=int,
+        default=None,
+        help="questions per episode: ASK is masked (regular mode stops asking) after N (default: unlimited)",
+    )
 
 
 def game_rules(args: argparse.Namespace) -> dict:
@@ -52,6 +58,7 @@ def game_rules(args: argparse.Namespace) -> dict:
         "max_turns": args.max_turns,
         "max_steps": args.max_steps,
         "question_cost": args.question_cost,
+        "question_budget": args.question_budget,
     }
 
 
@@ -70,7 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--asking",
         default=None,
-        help="general mode: never, always, every:K, random:P, uncertainty:T, oracle, learned:CKPT[:T]",
+        help="general mode: never, always, every:K, random:P, uncertainty:T, oracle, learned:CKPT[:T], "
+        "rl:DIR[:T]; add ,budget=N for at most N questions per episode (every:4,budget=3)",
     )
     p.add_argument(
         "--episodes",

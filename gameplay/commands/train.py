@@ -13,18 +13,19 @@ import argparse
 from gameplay.policy import _load
 
 TRAINERS = {
-    "navigator": "agents.train_navigator:main",
-    "pretrain": "agents.pretrain:main",
-    "asker": "agents.train_asker:main",
-    "guide": "agents.train_seq2seq:main_guide",
-    "questioner": "agents.train_seq2seq:main_questioner",
-    "gameplay": "agents.train_gameplay:main",
+    "navigator": "agents.visitron.train:main",
+    "pretrain": "agents.visitron.pretrain:main",
+    "asker": "agents.asking.train:main",
+    "guide": "agents.seq2seq.train:main_guide",
+    "questioner": "agents.seq2seq.train:main_questioner",
+    "gameplay": "agents.finetune.train:main",
+    "dagger": "agents.dagger.train:main",
 }
 EVALUATORS = {
-    "navigator": "agents.eval_navigator:main",
-    "asker": "agents.train_asker:evaluate_main",
-    "guide": "agents.eval_seq2seq:main_guide",
-    "questioner": "agents.eval_seq2seq:main_questioner",
+    "navigator": "agents.visitron.eval:main",
+    "asker": "agents.asking.eval:evaluate_main",
+    "guide": "agents.seq2seq.eval:main_guide",
+    "questioner": "agents.seq2seq.eval:main_questioner",
 }
 
 

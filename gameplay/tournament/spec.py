@@ -420,14 +420,18 @@ class _Validator:
 
     def resolve(self, lu: Lineup, where: str) -> None:
         """Build each agent once, so unknown names and bad options are reported against their key."""
-        from gameplay.policy import REGISTRY, resolve
+        from gameplay.policy import REGISTRY, resolve, split_budget
 
         built: dict[str, Any] = {}
         for role in ROLES:
             name = getattr(lu, role)
             if name is None:
                 continue
-            head, sep, arg = name.partition(":")
+            try:
+                base = split_budget(name)[0] if role == "asking" else name
+            except ScenarioError as exc:
+                raise self.fail(f"{where}.{role}", _strip(exc)) from None
+            head, sep, arg = base.partition(":")
             module_form = sep and arg and ("." in head or arg[:1].isupper())
             if head not in REGISTRY[role] and not module_form:
                 valid = ", ".join(sorted(REGISTRY[role]))
@@ -440,7 +444,9 @@ class _Validator:
                 raise self.fail(f"{where}.{role}", f"cannot build {name!r}: {_strip(exc)}") from None
         if lu.asking is not None:
             try:
-                wrap = importlib.import_module("agents.asking").AskingNavigator  # agents: by name only
+                wrap = importlib.import_module(
+                    "agents.asking.policies"
+                ).AskingNavigator  # agents: by name only
                 wrap(built["navigator"], built["asking"])
             except Exception as exc:
                 raise self.fail(

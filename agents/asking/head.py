@@ -1,0 +1,210 @@
+"""The question-asking head of VISITRON: when should the navigator ask instead of moving?
+
+A randomly initialised two-layer feed-forward head, ``Linear(D, 256) - Tanh - Linear(256, 1)``, on the
+attended decoder state ``h~`` (:attr:`agents.visitron.model.StepOutput.attended`, D = ``decoder_hidden``) of a
+frozen, trained navigator; its sigmoid is the probability of asking at this step. It is trained by
+:mod:`agents.asking.train` (``gameplay train asker``) and plays as the ``learned`` asking policy::
+
+    gameplay play --navigator visitron:NAV_DIR --asking learned:ASKER_DIR[:THRESHOLD] --mode general ...
+
+A checkpoint directory holds ``asker.safetensors`` (the head; its metadata has the sizes) and
+``asker.json`` (the navigator checkpoint it was trained on, that navigator's weight fingerprint, the
+training config and metrics). The head reads the navigator's own decoder state, so it refuses any
+other navigator (:class:`AskerNavigatorMismatch`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import weakref
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from agents.checkpoints import resolve_checkpoint
+from scenarios.errors import ScenarioError
+
+__all__ = [
+    "AskerHead",
+    "AskerNavigatorMismatch",
+    "LearnedAsker",
+    "navigator_fingerprint",
+    "attended_states",
+    "save_asker",
+    "load_asker",
+    "ASKER_FORMAT",
+]
+
+ASKER_FORMAT = "visitron-asker-1"
+HEAD_HIDDEN = 256
+
+
+class AskerNavigatorMismatch(ScenarioError):
+    """The asking head was trained on another navigator (or the navigator is not a VISITRON one)."""
+
+
+class AskerHead(nn.Module):
+    """``Linear(D, 256) - Tanh - Linear(256, 1)``: attended decoder state (B, D) -> ask logit (B,)."""
+
+    def __init__(self, in_dim: int, hidden: int = HEAD_HIDDEN):
+        super().__init__()
+        self.in_dim, self.hidden = int(in_dim), int(hidden)
+        self.net = nn.Sequential(nn.Linear(self.in_dim, self.hidden), nn.Tanh(), nn.Linear(self.hidden, 1))
+
+    def forward(self, attended: torch.Tensor) -> torch.Tensor:
+        return self.net(attended).squeeze(-1)
+
+
+# ----------------------------------------------------------------------------- navigator identity
+_FINGERPRINTS: weakref.WeakKeyDictionary[nn.Module, str] = weakref.WeakKeyDictionary()
+
+
+def navigator_fingerprint(model: nn.Module) -> str:
+    """sha256 of a model's weights (names, shapes and float32 values, in name order); cached per model."""
+    fp = _FINGERPRINTS.get(model)
+    if fp is None:
+        h = hashlib.sha256()
+        for name, t in sorted(model.state_dict().items()):
+            a = t.detach().cpu().contiguous()
+            if a.is_floating_point():
+                a = a.float()
+            h.update(name.encode())
+            h.update(str(tuple(a.shape)).encode())
+            h.update(a.numpy().tobytes())
+        fp = _FINGERPRINTS[model] = h.hexdigest()
+    return fp
+
+
+def attended_states(
+    navigator: Any, observations: Sequence[Mapping[str, Any]], slots: Sequence[int]
+) -> tuple[torch.Tensor, np.ndarray]:
+    """The navigator's attended decoder state (B, D) at this step and its action probabilities (B, A),
+    without advancing its state (the decoder step ``act`` would take next).
+
+    Needs :class:`agents.visitron.policy.VisitronNavigatorPolicy` (its per-slot encoder cache and
+    decoder state), through its pure ``attended`` method.
+    """
+    attended = getattr(navigator, "attended", None)
+    if attended is None or not hasattr(navigator, "model"):
+        raise AskerNavigatorMismatch(
+            f"the learned asking head reads a VISITRON navigator's decoder state; {type(navigator).__name__} "
+            "has none: play with --navigator visitron:DIR (the navigator the head was trained on)"
+        )
+    return attended(list(observations), None, [int(s) for s in slots])
+
+
+# ----------------------------------------------------------------------------- checkpoints
+def save_asker(head: AskerHead, path: str | Path, info: Mapping[str, Any]) -> Path:
+    """Write ``asker.safetensors`` and ``asker.json`` (``info`` must name the navigator and its fingerprint)."""
+    from safetensors.torch import save_file
+
+    for key in ("navigator", "navigator_fingerprint"):
+        if key not in info:
+            raise ValueError(f"save_asker: info needs {key!r}")
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "format": "pt",
+        "checkpoint_format": ASKER_FORMAT,
+        "in_dim": str(head.in_dim),
+        "hidden": str(head.hidden),
+        "navigator_fingerprint": str(info["navigator_fingerprint"]),
+    }
+    state = {k: v.detach().contiguous().cpu() for k, v in head.state_dict().items()}
+    tmp = out / "asker.safetensors.tmp"
+    save_file(state, str(tmp), metadata=meta)
+    tmp.replace(out / "asker.safetensors")
+    full = {"checkpoint_format": ASKER_FORMAT, "in_dim": head.in_dim, "hidden": head.hidden, **dict(info)}
+    tmpj = out / "asker.json.tmp"
+    tmpj.write_text(json.dumps(full, indent=2) + "\n")
+    tmpj.replace(out / "asker.json")
+    return out
+
+
+def load_asker(path: str | Path) -> tuple[AskerHead, dict[str, Any]]:
+    """(head in eval mode, info) of a checkpoint written by :func:`save_asker`."""
+    from safetensors import safe_open
+    from safetensors.torch import load_file
+
+    p = resolve_checkpoint(path, "asker")
+    wfile, jfile = p / "asker.safetensors", p / "asker.json"
+    info = json.loads(jfile.read_text())
+    with safe_open(str(wfile), framework="pt") as f:
+        meta = f.metadata() or {}
+    if meta.get("navigator_fingerprint") != info.get("navigator_fingerprint"):
+        raise ScenarioError(f"{p}: asker.json and asker.safetensors name different navigators")
+    head = AskerHead(int(meta.get("in_dim", info["in_dim"])), int(meta.get("hidden", info["hidden"])))
+    head.load_state_dict(load_file(str(wfile)))
+    head.eval()
+    return head, info
+
+
+# ----------------------------------------------------------------------------- the asking policy
+class LearnedAsker:
+    """The learned asking policy: ask when the head's probability is at least ``threshold``.
+
+    Implements :class:`gameplay.policy.AskingPolicy`; the navigator passed to :meth:`should_ask` must be
+    the VISITRON navigator the head was trained on (same weights), else :class:`AskerNavigatorMismatch`.
+    """
+
+    #: how messages name it, and whether it asks only strictly above the threshold
+    what, strict = "learned asker", False
+
+    def __init__(self, checkpoint: str | Path, threshold: float = 0.5):
+        self.checkpoint = str(checkpoint)
+        self.head, self.info = load_asker(checkpoint)
+        self.threshold = float(threshold)
+        if not 0.0 <= self.threshold <= 1.0:
+            raise ScenarioError(f"learned asker: threshold must be in [0, 1], got {self.threshold}")
+        self._checked: weakref.WeakSet[nn.Module] = weakref.WeakSet()
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        """Nothing to reset: the per-episode state is the navigator's."""
+
+    def check_navigator(self, navigator: Any) -> None:
+        """Raise :class:`AskerNavigatorMismatch` unless ``navigator`` is the one the head was trained on."""
+        model = getattr(navigator, "model", None)
+        if not isinstance(model, nn.Module) or not hasattr(navigator, "attended"):
+            raise AskerNavigatorMismatch(
+                f"{self.what} {self.checkpoint}: needs the VISITRON navigator it was trained on "
+                f"({self.info['navigator']}), got {type(navigator).__name__}"
+            )
+        if model in self._checked:
+            return
+        if navigator_fingerprint(model) != self.info["navigator_fingerprint"]:
+            raise AskerNavigatorMismatch(
+                f"{self.what} {self.checkpoint} was trained on the navigator {self.info['navigator']} and "
+                "reads its decoder state; this navigator has other weights: play with "
+                f"--navigator visitron:{self.info['navigator']}"
+            )
+        if getattr(model.config, "decoder_hidden", self.head.in_dim) != self.head.in_dim:
+            raise AskerNavigatorMismatch(
+                f"{self.what} {self.checkpoint}: decoder size differs from the head's"
+            )
+        self._checked.add(model)
+
+    @torch.no_grad()
+    def probabilities(
+        self, observations: Sequence[Mapping[str, Any]], slots: Sequence[int], navigator: Any
+    ) -> np.ndarray:
+        """(B,) the head's probability of asking at this step."""
+        if not observations:
+            return np.zeros(0)
+        self.check_navigator(navigator)
+        att, _ = attended_states(navigator, observations, slots)
+        return torch.sigmoid(self.head(att)).numpy().astype(np.float64)
+
+    def should_ask(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]],
+        slots: Sequence[int],
+        navigator: Any,
+    ) -> list[bool]:
+        probs = self.probabilities(observations, slots, navigator)
+        return [bool(p > self.threshold if self.strict else p >= self.threshold) for p in probs]

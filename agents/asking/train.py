@@ -1,0 +1,549 @@
+"""``gameplay train asker``: the question-asking head of VISITRON (evaluation: :mod:`agents.asking.eval`).
+
+The navigator (a ``gameplay train navigator`` checkpoint) is frozen; the head (:class:`agents.asking.head.
+AskerHead`) reads its attended decoder state at each step and is trained with class-weighted binary
+cross-entropy to predict *ask* vs *navigate*. Two label sources:
+
+* **human** (NDH games of the navigator's training houses, rebuilt whole): the navigator is walked
+  along the trajectory the human navigator actually took (``Game.human_path``, the positions that
+  dialog ``nav_idx`` indexes, not shortest-path hop counts), and at node t its encoder sees only the
+  turns said before it decides at t (``nav_idx < t``): positive = a question was asked at node t.
+  After a question at t the encoder is rerun with that exchange before the move, exactly as in play
+  (:class:`agents.visitron.policy.VisitronNavigatorPolicy`). The released VISITRON code gets both
+  wrong (hop-count indices; every step sees the whole dialog).
+* **oracle** (any house, any navigator): the navigator plays general game-play with the template
+  questioner and guide (dialogs driven by ``oracle_drivers``); at each step where it may ask, the label
+  is the ``oracle`` rule: 1 when its next move would leave the shortest path to the goal.
+
+The head is selected by the weighted loss on the validation houses of the navigator's split (human
+and oracle labels there); ``OUT/asker.json`` records the navigator checkpoint and its fingerprint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from agents.asking.head import AskerHead, attended_states, navigator_fingerprint, save_asker
+from agents.checkpoints import resolve_checkpoint
+from agents.config import config_to_dict, describe_config, load_config
+from scenarios.errors import ScenarioError
+from scenarios.scene import Game
+
+__all__ = [
+    "AskerTrainConfig",
+    "LabelledSteps",
+    "visible_dialog",
+    "replay_human",
+    "oracle_rollouts",
+    "train",
+    "main",
+    "load_navigator",
+    "navigator_info",
+    "head_metrics",
+]
+
+
+@dataclass
+class AskerTrainConfig:
+    """Training run of the question-asking head on a frozen navigator."""
+
+    navigator: str = ""
+    "navigator checkpoint directory (``--navigator`` overrides it)"
+    ndh: str = ""
+    "NDH file (relative to the data directory); empty = the navigator's training file. Split by house as the navigator's"
+    human: bool = True
+    "use the human labels of the NDH training games"
+    human_weight: float = 1.0
+    "share of the loss for the human labels"
+    oracle_procedural_houses: int = 30
+    "procedural houses whose games give oracle-rule labels (0 = none)"
+    oracle_procedural_seed: int = 2
+    "SEED of procedural:N:SEED for the oracle labels"
+    oracle_ndh_train: bool = True
+    "also play the NDH training games (real training houses) for oracle-rule labels"
+    oracle_drivers: str = "oracle,random:0.25,every:4"
+    "asking policies that drive the dialog during the oracle-label rollouts (each plays every game)"
+    oracle_weight: float = 1.0
+    "share of the loss for the oracle-rule labels"
+    max_steps: int = 40
+    "navigation steps per rollout episode (general game-play)"
+    max_turns: int = 20
+    "question exchanges per rollout episode"
+    pos_weight: float = 0.0
+    "BCE weight of the positives; 0 = per source, negatives / positives (class-balanced)"
+    epochs: int = 60
+    "passes over the labelled steps"
+    batch_size: int = 256
+    "steps per optimizer step"
+    lr: float = 1e-3
+    "Adam learning rate"
+    weight_decay: float = 1e-4
+    "AdamW weight decay"
+    threshold: float = 0.5
+    "decision threshold stored with the head (LearnedAsker's default is 0.5; ``learned:DIR:T`` overrides)"
+    rollout_batch: int = 16
+    "episodes in flight during the oracle rollouts"
+    seed: int = 0
+    "seed of the head init, the batches and the rollouts"
+    threads: int = 0
+    "torch threads (0 = torch's default)"
+
+
+@dataclass
+class LabelledSteps:
+    """Decision steps: the frozen navigator's attended state (N, D) and the ask label (N,)."""
+
+    x: torch.Tensor
+    y: torch.Tensor
+    game: list[str]
+
+    @staticmethod
+    def empty(dim: int) -> LabelledSteps:
+        return LabelledSteps(torch.zeros((0, dim)), torch.zeros(0), [])
+
+    def __len__(self) -> int:
+        return len(self.y)
+
+    @property
+    def positives(self) -> int:
+        return int(self.y.sum())
+
+
+# ----------------------------------------------------------------------------- human labels
+def visible_dialog(game: Game, t: int, after_asking: bool = False) -> str:
+    """The dialog text the navigator has at node t of the human trajectory: the turns said at earlier
+    nodes (``nav_idx < t``), or also those said at t (``after_asking``: the exchange at t is over)."""
+    from agents.visitron.data import dialog_text
+
+    return dialog_text(d for d in game.dialog if d.nav_idx < t or (after_asking and d.nav_idx == t))
+
+
+@torch.no_grad()
+def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) -> LabelledSteps:
+    """Walk the frozen navigator along each game's human trajectory; one labelled step per node but the
+    last (label 1 = the human asked there, :func:`scenarios.datasets.asking_labels`).
+
+    The encoder is rerun when the visible dialog changes (with the panorama and tags of that node), the
+    decoder state starts from the first encoding's [CLS] and advances with the human's moves, exactly as
+    :class:`agents.visitron.policy.VisitronNavigatorPolicy` does in play.
+    """
+    from agents.visitron.data import NavExample, encoder_batch, encoder_inputs, teacher_toward
+    from agents.visitron.features import featurize_steps, new_memories, visited_flags
+    from agents.visitron.model import DecoderState
+    from scenarios.datasets import asking_labels
+
+    cfg = model.config
+    if cfg.action_space != "viewpoint":
+        raise ScenarioError(
+            "the asking head is trained for viewpoint-selection navigators (action_space 'viewpoint')"
+        )
+    model.eval()
+    xs: list[torch.Tensor] = []
+    ys: list[int] = []
+    gids: list[str] = []
+    for game in games:
+        path = list(game.human_path)
+        if len(path) < 2:
+            continue
+        if any(a == b for a, b in zip(path, path[1:])):
+            raise ScenarioError(f"game {game.game_id}: the human trajectory repeats a viewpoint in a row")
+        labels = asking_labels(game)
+        ex = NavExample("ndh", game.scan, game.target, "", tuple(path), game.start_heading, game.end_panos)
+        st = sim.state(ex, "viewpoint", goal="end_panos")
+        g = st.graph
+        ctx = cmask = state = None
+        key = None
+
+        mems = new_memories(cfg, 1)
+        for t in range(len(path) - 1):
+            obs = sim.observe(st)
+            tags = st.tags_by_direction()
+            step = featurize_steps(
+                [obs], "viewpoint", use_target=cfg.target_channel, visited=visited_flags(mems, [obs])
+            ).to_torch()
+            for after in (False, True):
+                dialog = visible_dialog(game, t, after)
+                if after and dialog == key:
+                    break  # nothing was asked here: the move uses the same decoder step
+                if dialog != key:
+                    item = encoder_inputs(tokenizer, cfg, game.target, dialog, tags, obs)
+                    enc = model.encode(encoder_batch(tokenizer, cfg, [item]))
+                    ctx, cmask, key = enc.context, enc.mask, dialog
+                    if state is None:
+                        state = model.init_state(enc)
+                out = model.decode_step(ctx, cmask, step, state)
+                if not after:
+                    xs.append(out.attended[0].float())
+                    ys.append(labels[t])
+                    gids.append(game.game_id)
+            a = teacher_toward(st, g.idx(path[t + 1]))
+            state = DecoderState(out.state.h, out.state.c, model.next_prev(step, torch.tensor([a])))
+            if mems is not None:
+                mems[0].moved(obs, a)
+            st.apply(a)
+    if not xs:
+        return LabelledSteps.empty(cfg.decoder_hidden)
+    return LabelledSteps(torch.stack(xs), torch.tensor(ys, dtype=torch.float32), gids)
+
+
+# ----------------------------------------------------------------------------- oracle labels
+class _OracleLabelRecorder:
+    """An asking policy that records, at each step where the navigator may ask, its attended decoder
+    state and the oracle-rule label (its next move differs from the shortest path's), then lets
+    ``driver`` decide whether to ask."""
+
+    def __init__(self, driver: Any):
+        self.driver = driver
+        self.x: list[torch.Tensor] = []
+        self.y: list[int] = []
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        self.driver.reset(seeds, slots)
+
+    def should_ask(self, observations, infos, slots, navigator) -> list[bool]:  # noqa: ANN001
+        att, probs = attended_states(navigator, observations, slots)
+        intended = probs.argmax(axis=1)
+        for i, info in enumerate(infos):
+            self.x.append(att[i])
+            self.y.append(int(int(intended[i]) != int(info["oracle_action"])))
+        return list(self.driver.should_ask(observations, infos, slots, navigator))
+
+
+@torch.no_grad()
+def oracle_rollouts(
+    navigator: Any,
+    games: Any,
+    drivers: Sequence[str],
+    seed: int = 0,
+    max_steps: int = 40,
+    max_turns: int = 20,
+    batch_size: int = 16,
+    features: Any = None,
+) -> LabelledSteps:
+    """Oracle-rule labels from general game-play of ``navigator`` (a VisitronNavigatorPolicy) on every game
+    of the :class:`~scenarios.sets.GameSet` ``games``, once per driver, with the template questioner and guide."""
+    from agents.asking.policies import AskingNavigator
+    from agents.scripted.guide import TemplateGuide
+    from agents.scripted.questioner import TemplateQuestioner
+    from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
+    from gameplay.policy import resolve
+
+    dim = int(navigator.model.config.decoder_hidden)
+    out = LabelledSteps.empty(dim)
+    xs, ys, gids = [out.x], [out.y], []
+    for d, spec in enumerate(drivers):
+        rec = _OracleLabelRecorder(resolve("asking", spec))
+        lineup = {
+            "navigator": AskingNavigator(navigator, rec),
+            "questioner": TemplateQuestioner(),
+            "guide": TemplateGuide(),
+        }
+        episodes = [(g, (seed + 7919 * d) * 1_000_003 + g) for g in range(len(games))]
+
+        def make_env() -> Any:
+            return raw_env(
+                games=games,
+                features=features,
+                mode="general",
+                action_space="viewpoint",
+                max_steps=max_steps,
+                max_turns=max_turns,
+            )
+
+        BatchRunner(make_env, lineup, batch_size=max(1, min(batch_size, len(episodes)))).run(episodes)
+        if rec.x:
+            xs.append(torch.stack(rec.x))
+            ys.append(torch.tensor(rec.y, dtype=torch.float32))
+            gids += [f"{games.spec}/{spec}"] * len(rec.y)
+    return LabelledSteps(torch.cat(xs), torch.cat(ys), gids)
+
+
+# ----------------------------------------------------------------------------- training
+def _weights(y: torch.Tensor, share: float, pos_weight: float) -> torch.Tensor:
+    """Per-step loss weights of one source: positives weighted ``pos_weight`` (0 = negatives / positives),
+    normalised to sum to ``share``."""
+    pos = float(y.sum())
+    neg = float(len(y)) - pos
+    pw = pos_weight if pos_weight > 0 else (neg / pos if pos > 0 else 1.0)
+    w = torch.where(y > 0.5, torch.full_like(y, pw), torch.ones_like(y))
+    return w * (share / max(float(w.sum()), 1e-9))
+
+
+def _weighted_loss(head: AskerHead, x: torch.Tensor, y: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    return (F.binary_cross_entropy_with_logits(head(x), y, reduction="none") * w).sum() / w.sum().clamp(
+        min=1e-9
+    )
+
+
+def head_metrics(head: AskerHead, data: LabelledSteps, threshold: float) -> dict[str, float]:
+    from gameplay.metrics import asking_metrics
+
+    if not len(data):
+        return {}
+    with torch.no_grad():
+        p = torch.sigmoid(head(data.x)).numpy()
+    m = asking_metrics(p >= threshold, data.y.numpy() > 0.5)
+    m["auc"] = _auc(p, data.y.numpy() > 0.5)
+    m["positives"] = float(data.positives)
+    return {k: round(float(v), 4) for k, v in m.items()}
+
+
+def _auc(p: np.ndarray, y: np.ndarray) -> float:
+    """Area under the ROC curve (rank statistic; 0.5 when one class is missing)."""
+    n_pos, n_neg = int(y.sum()), int((~y).sum())
+    if not n_pos or not n_neg:
+        return 0.5
+    order = np.argsort(p, kind="mergesort")
+    ranks = np.empty(len(p))
+    ranks[order] = np.arange(1, len(p) + 1)
+    for v in np.unique(p):  # average ranks of ties
+        m = p == v
+        if m.sum() > 1:
+            ranks[m] = ranks[m].mean()
+    return float((ranks[y].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def navigator_info(nav_dir: Path) -> dict[str, Any]:
+    """The ``config.json`` of a navigator checkpoint (or of the checkpoint of a training run)."""
+    return json.loads((resolve_checkpoint(nav_dir, "navigator") / "config.json").read_text())
+
+
+def load_navigator(nav_dir: Path) -> tuple[Any, Any, Any, dict]:
+    """(model in eval mode, tokenizer, feature store or None, checkpoint info)."""
+    from agents.text import load_tokenizer
+    from agents.visitron.model import VisitronNavigator
+
+    nav_dir = resolve_checkpoint(nav_dir, "navigator")
+    info = navigator_info(nav_dir)
+    model = VisitronNavigator.from_pretrained(nav_dir)
+    model.eval()
+    for p in model.parameters():
+        p.requires_grad_(False)
+    feats = None
+    if info.get("features_tsv"):
+        from scenarios.features import ImageFeatureTSV
+
+        feats = ImageFeatureTSV(info["features_tsv"])
+    return model, load_tokenizer(str(nav_dir)), feats, info
+
+
+def _splits(cfg: AskerTrainConfig, nav_info: Mapping[str, Any], data_dir: Path):
+    """(ndh path, train, val, test instances) split by house as the navigator's training run did."""
+    from agents.visitron.train import split_ndh
+
+    tc = nav_info.get("train_config") or {}
+    ndh = cfg.ndh or tc.get("ndh") or "ndh/val_seen.json"
+    path = data_dir / ndh
+    tr, va, te = split_ndh(
+        path,
+        float(tc.get("test_fraction", 0.33)),
+        float(tc.get("val_fraction", 0.15)),
+        int(tc.get("split_seed", 0)),
+    )
+    return path, tr, va, te
+
+
+def _extract(
+    cfg: AskerTrainConfig, model: Any, tokenizer: Any, feats: Any, nav_info: Mapping[str, Any], data_dir: Path
+) -> dict[str, LabelledSteps]:
+    """The labelled steps of every source: human labels (train, val) and oracle-rule rollouts (train, val)."""
+    from agents.visitron.data import Simulator
+    from agents.visitron.eval import load_scenes
+    from agents.visitron.policy import VisitronNavigatorPolicy
+    from scenarios.datasets import reconstruct_games
+    from scenarios.sets import GameSet, load_game_set
+
+    ndh_path, tr, va, _ = _splits(cfg, nav_info, data_dir)
+    train_g, val_g = reconstruct_games(tr, path=ndh_path), reconstruct_games(va, path=ndh_path)
+    scenes = load_scenes(data_dir, [g.scan for g in train_g + val_g])
+    sim = Simulator(scenes, feats)
+    dim = int(model.config.decoder_hidden)
+    steps = {
+        "human": replay_human(model, tokenizer, sim, train_g) if cfg.human else LabelledSteps.empty(dim),
+        "human_val": replay_human(model, tokenizer, sim, val_g),
+    }
+    policy = VisitronNavigatorPolicy(model=model, tokenizer=tokenizer)
+    drivers = [d.strip() for d in cfg.oracle_drivers.split(",") if d.strip()]
+    roll = dict(
+        drivers=drivers,
+        seed=cfg.seed,
+        max_steps=cfg.max_steps,
+        max_turns=cfg.max_turns,
+        batch_size=cfg.rollout_batch,
+    )
+    parts = []
+    if cfg.oracle_procedural_houses > 0 and cfg.oracle_weight > 0:
+        gs = load_game_set(f"procedural:{cfg.oracle_procedural_houses}:{cfg.oracle_procedural_seed}")
+        parts.append(oracle_rollouts(policy, gs, **roll))
+    if cfg.oracle_ndh_train and cfg.oracle_weight > 0:
+        gs = GameSet("ndh-train", {g.scan: scenes[g.scan] for g in train_g}, train_g)
+        parts.append(oracle_rollouts(policy, gs, features=sim.features, **roll))
+    steps["oracle"] = _cat(parts, dim)
+    gs = GameSet("ndh-val", {g.scan: scenes[g.scan] for g in val_g}, val_g)
+    steps["oracle_val"] = oracle_rollouts(policy, gs, features=sim.features, **roll)
+    return steps
+
+
+def _cached_steps(
+    cfg: AskerTrainConfig, out: Path, fingerprint: str, extract: Any
+) -> dict[str, LabelledSteps]:
+    """``extract()``, cached in ``OUT/steps.pt`` under the navigator's fingerprint and the data fields."""
+    cfg_dict = config_to_dict(cfg)
+    data_keys = [k for k in cfg_dict if k.startswith(("oracle_", "ndh", "max_", "seed", "human"))]
+    cache_key = {"navigator_fingerprint": fingerprint, **{k: cfg_dict[k] for k in data_keys}}
+    cache = out / "steps.pt"
+    if cache.is_file():
+        saved = torch.load(cache, weights_only=False)
+        if saved.get("key") == cache_key:
+            return saved["steps"]
+    steps = extract()
+    torch.save({"key": cache_key, "steps": steps}, cache)
+    return steps
+
+
+def _weighted(
+    cfg: AskerTrainConfig, parts: Sequence[tuple[LabelledSteps, float]]
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
+    """(x, y, weights) of the sources with steps and a positive share; None when there are none."""
+    parts = [(s, w) for s, w in parts if len(s) and w > 0]
+    if not parts:
+        return None
+    x = torch.cat([s.x for s, _ in parts])  # (N, D)
+    y = torch.cat([s.y for s, _ in parts])  # (N,)
+    w = torch.cat([_weights(s.y, share, cfg.pos_weight) for s, share in parts])  # (N,)
+    return x, y, w
+
+
+def _fit(cfg: AskerTrainConfig, train_xyw: tuple, val_xyw: tuple) -> tuple[AskerHead, list[dict[str, Any]]]:
+    """Train the head for ``epochs``; keep the epoch of lowest validation loss (training loss without
+    validation steps). Returns (head in eval mode, per-epoch history)."""
+    x, y, w = train_xyw
+    vx, vy, vw = val_xyw
+    torch.manual_seed(cfg.seed)
+    head = AskerHead(x.shape[1])
+    opt = torch.optim.AdamW(head.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    history, best, best_state = [], float("inf"), None
+    for epoch in range(cfg.epochs):
+        head.train()
+        perm = torch.randperm(len(y), generator=gen)
+        for k in range(0, len(y), cfg.batch_size):
+            idx = perm[k : k + cfg.batch_size]
+            loss = _weighted_loss(head, x[idx], y[idx], w[idx])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+        head.eval()
+        with torch.no_grad():
+            train_loss = float(_weighted_loss(head, x, y, w))
+            val_loss = float(_weighted_loss(head, vx, vy, vw)) if len(vy) else train_loss
+        history.append(
+            {"epoch": epoch + 1, "train_loss": round(train_loss, 4), "val_loss": round(val_loss, 4)}
+        )
+        if val_loss < best:
+            best, best_state = val_loss, {k: v.clone() for k, v in head.state_dict().items()}
+    if best_state is not None:
+        head.load_state_dict(best_state)
+    head.eval()
+    return head, history
+
+
+def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False) -> dict:
+    """Extract the labelled steps (cached in ``OUT/steps.pt``), train the head, save it to ``OUT``."""
+    if not cfg.navigator:
+        raise ScenarioError(
+            "gameplay train asker: name the navigator checkpoint (--navigator DIR or 'navigator:' in the config)"
+        )
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    nav_dir = resolve_checkpoint(cfg.navigator, "navigator").resolve()
+    model, tokenizer, feats, nav_info = load_navigator(nav_dir)
+    fingerprint = navigator_fingerprint(model)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    steps = _cached_steps(
+        cfg, out, fingerprint, lambda: _extract(cfg, model, tokenizer, feats, nav_info, data_dir)
+    )
+    counts = {k: {"steps": len(v), "positives": v.positives} for k, v in steps.items()}
+    if not quiet:
+        print(f"asker training on {nav_dir}: {counts} ({time.time() - t0:.0f} s to extract)", file=sys.stderr)
+    human_share = cfg.human_weight if cfg.human else 0.0
+    train_xyw = _weighted(cfg, [(steps["human"], human_share), (steps["oracle"], cfg.oracle_weight)])
+    if train_xyw is None:
+        raise ScenarioError("no labelled steps: enable human labels or oracle rollouts")
+    x, y, w = train_xyw
+    val_xyw = _weighted(cfg, [(steps["human_val"], human_share), (steps["oracle_val"], cfg.oracle_weight)])
+    head, history = _fit(cfg, train_xyw, val_xyw or (x[:0], y[:0], w[:0]))
+    best_epoch = min(history, key=lambda r: r["val_loss"])["epoch"] if history else 0
+    metrics = {k: head_metrics(head, v, cfg.threshold) for k, v in steps.items()}
+    with torch.no_grad():
+        torch.manual_seed(cfg.seed)
+        first_loss = float(_weighted_loss(AskerHead(x.shape[1]), x, y, w))  # the head before training
+    info = {
+        "navigator": str(nav_dir),
+        "navigator_fingerprint": fingerprint,
+        "threshold": cfg.threshold,
+        "train_config": config_to_dict(cfg),
+        "steps": counts,
+        "best_epoch": best_epoch,
+        "initial_train_loss": round(first_loss, 4),
+        "final_train_loss": history[best_epoch - 1]["train_loss"] if history else None,
+        "metrics": metrics,
+        "history": history,
+    }
+    save_asker(head, out, info)
+    summary = {
+        "asker": str(out),
+        "navigator": str(nav_dir),
+        "steps": counts,
+        "best_epoch": best_epoch,
+        "initial_train_loss": info["initial_train_loss"],
+        "final_train_loss": info["final_train_loss"],
+        "last_train_loss": history[-1]["train_loss"] if history else None,
+        "val_human": metrics.get("human_val", {}),
+        "val_oracle": metrics.get("oracle_val", {}),
+        "seconds": round(time.time() - t0, 1),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _cat(parts: Sequence[LabelledSteps], dim: int) -> LabelledSteps:
+    if not parts:
+        return LabelledSteps.empty(dim)
+    return LabelledSteps(
+        torch.cat([p.x for p in parts]), torch.cat([p.y for p in parts]), [g for p in parts for g in p.game]
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    """The ``gameplay train asker`` command."""
+    from agents.visitron.eval import default_data_dir
+
+    if getattr(args, "show_config", False):
+        print(describe_config(AskerTrainConfig))
+        return 0
+    if not getattr(args, "out", None):
+        print("gameplay train asker: --out DIR is required", file=sys.stderr)
+        return 2
+    cfg = load_config(
+        AskerTrainConfig,
+        args.config,
+        getattr(args, "overrides", None),
+        navigator=getattr(args, "navigator", None),
+    )
+    summary = train(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
+    print(json.dumps(summary))
+    return 0

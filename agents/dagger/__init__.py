@@ -1,0 +1,2 @@
+"""The navigator learning inside game-play: DAgger over batched games with mixed partners and schedules
+(``gameplay train dagger``)."""

@@ -1,0 +1,456 @@
+"""``gameplay train dagger --config FILE [--data DIR] --out DIR``: the VISITRON navigator learns inside
+game-play by imitation with dataset aggregation (DAgger, Ross et al. 2011).
+
+Each round:
+
+1. **collect** -- ``episodes_per_round`` games are played through :class:`gameplay.play.BatchRunner`
+   (``batch_envs`` in lockstep) with partners and an asking schedule drawn per episode from the mixes
+   of the config (guides, questioners, schedules); the navigator is :class:`DaggerNavigator`: the
+   oracle's move with probability ``beta``, else the learner's, and every visited state is labelled
+   with the oracle's action;
+2. **aggregate** -- the labelled games join the replay (the newest ``replay_episodes`` are kept);
+3. **train** -- ``updates_per_round`` optimizer steps on games drawn from the replay, each replayed
+   through the decoder as play runs it (:func:`agents.dagger.batch.imitation_loss`);
+4. **validate** -- every ``val_every`` rounds, game-play GP of the argmax navigator on the validation
+   houses (regular mode, a question every 4 moves, template partners); the best goes to ``OUT/best``.
+
+``beta`` decays linearly from ``beta_start`` to 0 over ``beta_rounds``. Games come from procedural
+houses and from the CVDN games of the ``train`` houses of ``splits.json`` (:mod:`agents.dagger.houses`);
+validation and test houses are never played in training. ``OUT/last`` holds the model and the
+trainer state: a rerun with the same ``--out`` resumes there (with an empty replay, refilled by the
+next rounds). The log (``OUT/log.jsonl``) has the share of wall time spent collecting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.config import changed_fields, config_to_dict, describe_config, load_config
+from agents.dagger.batch import piece_batch
+from agents.dagger.collect import DaggerNavigator, Replay
+from agents.dagger.houses import HouseSplit, cvdn_spec, house_split
+from agents.dagger.mix import mixed
+from agents.visitron.model import VisitronConfig, VisitronNavigator, build_model
+from scenarios.errors import ScenarioError
+
+__all__ = ["DaggerConfig", "train", "main", "beta_at", "play_gp", "Games"]
+
+
+@dataclass
+class DaggerConfig(VisitronConfig):
+    """Game-play imitation of the navigator (the model fields are :class:`VisitronConfig`'s)."""
+
+    procedural_games: str = "procedural:200:1"
+    "game-set spec of the procedural training games ('' = none)"
+    real_houses: bool = True
+    "also play the CVDN games of the train-split houses (needs --data)"
+    real_share: float = 0.5
+    "share of each round's games drawn from the real houses (when both kinds are there)"
+    val_games: str = "procedural:12:91"
+    "validation games when there is no data directory (with data: the CVDN games of the validation houses)"
+    ndh: str = "ndh/val_seen.json"
+    "NDH file whose house split (as gameplay train navigator's) fixes the validation and test houses"
+    test_fraction: float = 0.33
+    "as gameplay train navigator: fraction of NDH houses held out for the test"
+    val_fraction: float = 0.15
+    "as gameplay train navigator: fraction of the remaining houses for validation"
+    split_seed: int = 0
+    "as gameplay train navigator: seed of the house split"
+    guides: str = "template=0.9; random-answer=0.1"
+    "guide mix, ';'-separated NAME=WEIGHT (template, random-answer, seq2seq:DIR)"
+    questioners: str = "template"
+    "questioner mix, as guides"
+    schedules: str = "every:1; every:2; every:3; every:4=2; every:5; every:6; every:7; every:8; random:0.15; random:0.3; never=1.5"
+    "asking-schedule mix (general game-play; every:K asks as regular mode does)"
+    lookahead: int = 5
+    "steps of the shortest path the guide describes"
+    game_max_steps: int = 40
+    "navigation actions per game before truncation"
+    init_navigator: str = ""
+    "start from this navigator checkpoint (a training run's folder, or its best/ or last/); empty = from scratch"
+    rounds: int = 60
+    "DAgger rounds (collect, aggregate, train)"
+    episodes_per_round: int = 64
+    "games played per round"
+    batch_envs: int = 32
+    "games in lockstep while collecting (B)"
+    updates_per_round: int = 12
+    "optimizer steps per round"
+    batch_size: int = 24
+    "dialog states (with their moves) per optimizer step"
+    beta_start: float = 1.0
+    "probability of the oracle's move in the first round"
+    beta_rounds: int = 20
+    "rounds over which beta decays linearly to 0"
+    learner_sample: bool = True
+    "the learner's moves are sampled from its distribution (else argmax) while collecting"
+    replay_pieces: int = 40000
+    "dialog states (with their moves) kept in the replay, the newest"
+    train_max_steps: int = 40
+    "moves of a dialog state replayed per training example"
+    lr: float = 5e-4
+    "AdamW learning rate"
+    weight_decay: float = 0.01
+    "AdamW weight decay"
+    grad_clip: float = 5.0
+    "gradient-norm clip"
+    val_every: int = 10
+    "rounds between validations (and checkpoints)"
+    val_seeds: int = 1
+    "episodes per validation game"
+    seed: int = 0
+    "seed of the model init, the games drawn and the moves"
+    threads: int = 1
+    "torch CPU threads"
+    bf16: bool = False
+    "bf16 autocast on CPU for the training steps"
+    time_limit_min: float = 0.0
+    "stop (validate, save) after this many minutes (0 = no limit)"
+
+
+#: Fields a resumed run may change (how long and how it runs).
+_RESUMABLE = {"rounds", "time_limit_min", "val_every", "threads"}
+
+
+def beta_at(rnd: int, cfg: DaggerConfig) -> float:
+    """The oracle's share of moves in round ``rnd``: linear from ``beta_start`` to 0 over ``beta_rounds``."""
+    if cfg.beta_rounds <= 0:
+        return 0.0
+    return float(cfg.beta_start * max(0.0, 1.0 - rnd / cfg.beta_rounds))
+
+
+# ----------------------------------------------------------------------------- games
+@dataclass
+class Games:
+    """The training game sets (procedural and real, each with its env rules) and the validation set."""
+
+    train: list[Any]  # GameSets, one per kind
+    shares: list[float]
+    val: Any
+    split: HouseSplit | None
+
+
+def _load_games(cfg: DaggerConfig, data_dir: Path | None) -> Games:
+    from scenarios.sets import load_game_set
+
+    sets, shares, split = [], [], None
+    if cfg.procedural_games:
+        sets.append(load_game_set(cfg.procedural_games))
+        shares.append(1.0 - cfg.real_share if cfg.real_houses and data_dir else 1.0)
+    if cfg.real_houses and data_dir is not None:
+        split = house_split(data_dir, cfg.ndh, cfg.test_fraction, cfg.val_fraction, cfg.split_seed)
+        sets.append(load_game_set(cvdn_spec(split.train), data_dir))
+        shares.append(cfg.real_share if cfg.procedural_games else 1.0)
+        val = load_game_set(cvdn_spec(split.val), data_dir) if split.val else None
+    else:
+        val = None
+    if not sets:
+        raise ScenarioError("config: no training games (procedural_games is empty and real_houses is off)")
+    if val is None:
+        val = load_game_set(cfg.val_games)
+    if split is not None:
+        held = set(split.val) | set(split.test)
+        assert not held & {g.scan for s in sets for g in s.games}, "a held-out house leaked into training"
+    return Games(sets, shares, val, split)
+
+
+def _runner(games: Any, policies: dict[str, Any], batch: int, **rules: Any) -> Any:
+    """A BatchRunner of ``batch`` bare envs over ``games``, sharing one feature store."""
+    from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
+    from scenarios.features import SemanticFeatures
+
+    features = SemanticFeatures(games.scenes)
+    return BatchRunner(lambda: raw_env(games=games, features=features, **rules), policies, batch)
+
+
+def play_gp(runner: Any, n_games: int, seeds: int) -> dict[str, float]:
+    """Mean game-play metrics of every game of the runner's set, ``seeds`` episodes each."""
+    recs = runner.run([(g, s) for s in range(seeds) for g in range(n_games)])
+    keys = ("gp", "sr", "spl", "ndtw", "questions", "steps")
+    return {k: float(np.mean([r.metrics[k] for r in recs])) for k in keys}
+
+
+# ----------------------------------------------------------------------------- steps of a run
+def _open_run(cfg: DaggerConfig, out: Path) -> bool:
+    """Create ``out`` (or check that it holds this config's run); True when resuming."""
+    out.mkdir(parents=True, exist_ok=True)
+    saved = out / "train_config.json"
+    resume = (out / "last" / "trainer_state.pt").is_file()
+    if resume and saved.is_file():
+        diff = changed_fields(json.loads(saved.read_text()), cfg, _RESUMABLE)
+        if diff:
+            raise ScenarioError(
+                f"{out} holds a run with a different config ({', '.join(diff)} differ); use another --out"
+            )
+    saved.write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
+    return resume
+
+
+def _build_model(cfg: DaggerConfig, out: Path, resume: bool) -> tuple[VisitronNavigator, Any, dict]:
+    """(model, tokenizer, trainer state): resumed from ``OUT/last``, started from ``init_navigator``,
+    or built from the config."""
+    from agents.checkpoints import resolve_checkpoint
+    from agents.text import load_tokenizer
+
+    torch.manual_seed(cfg.seed)
+    trainer: dict[str, Any] = {"round": 0, "best_gp": -math.inf, "history": [], "losses": []}
+    if resume:
+        trainer = torch.load(out / "last" / "trainer_state.pt", weights_only=False)
+        src = out / "last"
+    elif cfg.init_navigator:
+        src = resolve_checkpoint(cfg.init_navigator, "navigator")
+    else:
+        fields = {f.name for f in dataclasses.fields(VisitronConfig)}
+        mcfg = VisitronConfig(**{k: v for k, v in config_to_dict(cfg).items() if k in fields})
+        mcfg = dataclasses.replace(mcfg, reset_on_dialog=True)
+        tok = load_tokenizer()
+        return build_model(mcfg, tok), tok, trainer
+    model = VisitronNavigator.from_pretrained(src)
+    model.config = dataclasses.replace(model.config, dropout=cfg.dropout, reset_on_dialog=True)
+    return model, load_tokenizer(str(src)), trainer
+
+
+def _policies(
+    cfg: DaggerConfig, model: VisitronNavigator, tok: Any
+) -> tuple[DaggerNavigator, dict[str, Any]]:
+    """The collecting lineup: the DAgger navigator behind a mixed asking schedule, mixed partners."""
+    from agents.asking.policies import AskingNavigator
+    from agents.visitron.policy import VisitronNavigatorPolicy
+
+    learner = VisitronNavigatorPolicy(model=model, tokenizer=tok)
+    dagger = DaggerNavigator(learner, beta=cfg.beta_start, sample=cfg.learner_sample, seed=cfg.seed)
+    asker = mixed("asking", cfg.schedules, salt=f"schedules{cfg.seed}")
+    return dagger, {
+        "navigator": AskingNavigator(dagger, asker, action_space=model.config.action_space),
+        "questioner": mixed("questioner", cfg.questioners, salt=f"questioners{cfg.seed}"),
+        "guide": mixed("guide", cfg.guides, salt=f"guides{cfg.seed}"),
+    }
+
+
+def _validator(cfg: DaggerConfig, games: Games, model: VisitronNavigator, tok: Any):
+    """A function of no arguments: the argmax navigator's metrics on the validation games
+    (regular mode, a question every 4 moves, template questioner and guide)."""
+    from agents.visitron.policy import VisitronNavigatorPolicy
+    from gameplay.policy import resolve
+
+    nav = VisitronNavigatorPolicy(model=model, tokenizer=tok)
+    lineup = {
+        "navigator": nav,
+        "questioner": resolve("questioner", "template"),
+        "guide": resolve("guide", "template"),
+    }
+    rules = {"mode": "regular", "ask_every": 4, "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
+    runner = _runner(games.val, lineup, min(cfg.batch_envs, len(games.val) * cfg.val_seeds), **rules)
+
+    def validate() -> dict[str, float]:
+        model.eval()
+        metrics = play_gp(runner, len(games.val), cfg.val_seeds)
+        model.train()
+        return metrics
+
+    return validate
+
+
+def _collect(runners: list[Any], games: Games, dagger: DaggerNavigator, cfg: DaggerConfig, rnd: int) -> list:
+    """Play one round of games (split over the kinds of house by share); the labelled trajectories."""
+    rng = np.random.default_rng([cfg.seed, rnd, 17])
+    p = np.asarray(games.shares, dtype=np.float64)
+    kinds = rng.choice(len(runners), size=cfg.episodes_per_round, p=p / p.sum())
+    dagger.beta = beta_at(rnd, cfg)
+    trajs = []
+    for k, (runner, gs) in enumerate(zip(runners, games.train)):
+        n = int((kinds == k).sum())
+        if n == 0:
+            continue
+        picks = rng.integers(len(gs.games), size=n)
+        seeds = rng.integers(2**31 - 1, size=n)
+        runner.run([(int(g), int(s)) for g, s in zip(picks, seeds)])
+        trajs += dagger.take()
+    return trajs
+
+
+def _update(
+    model: VisitronNavigator, opt: Any, replay: Replay, tok: Any, cfg: DaggerConfig, rnd: int
+) -> float:
+    """``updates_per_round`` optimizer steps on games drawn from the replay; the mean loss."""
+    rng = np.random.default_rng([cfg.seed, rnd, 29])
+    model.train()
+    losses = []
+    for _ in range(cfg.updates_per_round):
+        batch, targets = piece_batch(
+            replay.sample(rng, cfg.batch_size), tok, model.config, cfg.train_max_steps
+        )
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+            loss = model(batch, targets)["loss"]
+        opt.zero_grad(set_to_none=True)
+        loss.float().backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        opt.step()
+        losses.append(float(loss.detach()))
+    return float(np.mean(losses))
+
+
+def _save(model: VisitronNavigator, tok: Any, path: Path, extra: dict, trainer: dict | None = None) -> None:
+    from agents.visitron.train import _save as save_checkpoint
+
+    save_checkpoint(model, tok, path, extra, trainer)
+
+
+@dataclass
+class _Run:
+    """What a run carries between its steps: the model and its optimizer, the trainer state (round,
+    best validation GP, history, losses), the replay, and the wall time spent collecting and training."""
+
+    cfg: DaggerConfig
+    out: Path
+    model: VisitronNavigator
+    tok: Any
+    opt: Any
+    trainer: dict
+    replay: Replay
+    t_start: float
+    timing: dict = dataclasses.field(default_factory=lambda: {"collect": 0.0, "train": 0.0})
+
+    @property
+    def rollout_share(self) -> float:
+        """The share of wall time spent collecting games (the rest: optimizer steps)."""
+        t = self.timing
+        return t["collect"] / max(1e-9, t["collect"] + t["train"])
+
+    def checkpoint(self, val: dict[str, float], loss: float, beta: float) -> bool:
+        """Log a validation row, keep the best by validation GP in ``best/``, the state in ``last/``;
+        True when it is a new best."""
+        tr = self.trainer
+        row = {
+            "round": tr["round"],
+            "loss": round(loss, 4),
+            "beta": round(beta, 3),
+            "replay_pieces": len(self.replay),
+            "replay_moves": self.replay.moves(),
+            "rollout_share": round(self.rollout_share, 3),
+            "elapsed_s": round(time.time() - self.t_start, 1),
+            **{f"val_{k}": round(v, 4) for k, v in val.items()},
+        }
+        tr["history"].append(row)
+        with (self.out / "log.jsonl").open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        extra = {
+            "train_config": config_to_dict(self.cfg),
+            "trainer": "dagger",
+            "round": tr["round"],
+            "val": val,
+        }
+        improved = val["gp"] > tr["best_gp"]
+        if improved:
+            tr["best_gp"] = val["gp"]
+            _save(self.model, self.tok, self.out / "best", extra)
+        tr["optimizer"] = self.opt.state_dict()
+        _save(self.model, self.tok, self.out / "last", extra, tr)
+        return improved
+
+    def summary(self) -> dict:
+        tr = self.trainer
+        summary = {
+            "rounds": tr["round"],
+            "best_val_gp": tr["best_gp"],
+            "best": str(self.out / "best"),
+            "last": str(self.out / "last"),
+            "rollout_share": round(self.rollout_share, 3),
+            "seconds": round(time.time() - self.t_start, 1),
+            "first_losses": tr["losses"][:5],
+            "last_losses": tr["losses"][-5:],
+        }
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        return summary
+
+
+def _start(cfg: DaggerConfig, out: Path) -> _Run:
+    """Open (or resume) the run in ``out``: model, optimizer, trainer state, an empty replay."""
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    t_start = time.time()
+    resume = _open_run(cfg, out)
+    model, tok, trainer = _build_model(cfg, out, resume)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if resume:
+        opt.load_state_dict(trainer["optimizer"])
+    return _Run(cfg, out, model, tok, opt, trainer, Replay(cfg.replay_pieces), t_start)
+
+
+def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = False) -> dict:
+    """Run (or resume) a game-play imitation run; returns the summary written to ``OUT/summary.json``."""
+    from tqdm import tqdm
+
+    run = _start(cfg, out)
+    games = _load_games(cfg, data_dir)
+    dagger, lineup = _policies(cfg, run.model, run.tok)
+    rules = {"mode": "general", "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
+    runners = [_runner(gs, lineup, cfg.batch_envs, **rules) for gs in games.train]
+    validate = _validator(cfg, games, run.model, run.tok)
+    if not quiet:
+        sizes = ", ".join(f"{gs.spec.split(':')[0]} {len(gs)} games" for gs in games.train)
+        print(f"dagger: training games {sizes}; validation {len(games.val)} games", file=sys.stderr)
+    first = run.trainer["round"]
+    bar = tqdm(
+        range(first, cfg.rounds),
+        initial=first,
+        total=cfg.rounds,
+        disable=quiet,
+        desc="dagger",
+        file=sys.stderr,
+    )
+    for rnd in bar:
+        t0 = time.time()
+        run.replay.extend(_collect(runners, games, dagger, cfg, rnd))  # 1. collect, 2. aggregate
+        t1 = time.time()
+        loss = _update(run.model, run.opt, run.replay, run.tok, cfg, rnd)  # 3. train
+        run.timing["collect"] += t1 - t0
+        run.timing["train"] += time.time() - t1
+        run.trainer["losses"].append(round(loss, 4))
+        run.trainer["round"] = rnd + 1
+        bar.set_postfix(loss=f"{loss:.3f}", beta=f"{dagger.beta:.2f}", rollout=f"{run.rollout_share:.0%}")
+        over = cfg.time_limit_min > 0 and time.time() - run.t_start > 60 * cfg.time_limit_min
+        if (rnd + 1) % cfg.val_every == 0 or rnd + 1 == cfg.rounds or over:
+            val = validate()  # 4. validate
+            best = run.checkpoint(val, loss, dagger.beta)
+            if not quiet:
+                tqdm.write(
+                    f"round {rnd + 1}: loss {loss:.3f} val gp {val['gp']:.2f} sr {val['sr']:.2f}"
+                    + (" (best)" if best else ""),
+                    file=sys.stderr,
+                )
+        if over:
+            break
+    bar.close()
+    return run.summary()
+
+
+def main(args: argparse.Namespace) -> int:
+    """The ``gameplay train dagger`` command."""
+    if getattr(args, "show_config", False):
+        print(describe_config(DaggerConfig))
+        return 0
+    if not getattr(args, "out", None):
+        raise ScenarioError("--out DIR is required")
+    cfg = load_config(DaggerConfig, args.config, getattr(args, "overrides", None))
+    data = getattr(args, "data", None)
+    if data is None and cfg.real_houses:
+        from agents.visitron.eval import default_data_dir
+
+        found = default_data_dir(None)
+        data = str(found) if found is not None and Path(found).is_dir() else None
+    summary = train(cfg, Path(data) if data else None, Path(args.out))
+    print(json.dumps(summary))
+    return 0

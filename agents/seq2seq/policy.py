@@ -1,0 +1,164 @@
+"""The seq2seq models as game policies: ``--guide seq2seq:CHECKPOINT`` and ``--questioner seq2seq:CHECKPOINT``.
+
+One class serves both roles; the role comes from the checkpoint's config. Each ``act`` is one batched
+``generate`` call over the episodes whose turn it is. Inputs are built by the same functions as the
+training examples (:func:`agents.seq2seq.data.guide_input`, :func:`~agents.seq2seq.data.questioner_input`).
+Sampling is seeded per episode and per utterance (from the slot's reset seed), so what an episode hears
+does not depend on the other episodes in the batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import torch
+
+from agents.checkpoints import resolve_checkpoint
+from agents.seq2seq.data import GUIDE, STYLES, StepsSinceAnswer, guide_input, questioner_input, step_features
+from agents.seq2seq.model import Seq2SeqModel
+from agents.text import sanitize
+from gameplay.policy import reset_pairs, slot_ids
+
+__all__ = ["Seq2SeqPolicy", "parse_spec"]
+
+#: Said when a decoded utterance is empty after sanitising (cannot happen with at least one
+#: non-special token generated, kept as a guard so the env always gets a legal, non-empty utterance).
+_FALLBACK = {"guide": "I'm not sure.", "questioner": "Where should I go?"}
+
+
+class Seq2SeqPolicy:
+    """A seq2seq Guide or Questioner.
+
+    Args:
+        checkpoint: a folder written by :meth:`Seq2SeqModel.save_pretrained` (e.g. ``runs/guide-tiny/best``),
+            optionally followed by ``,KEY=VALUE`` options (see :func:`parse_spec`).
+        method: ``greedy``, ``beam`` or ``sample``.
+        temperature, top_p: sampling parameters.
+        num_beams: beam width for ``beam``.
+        seed_offset: added to each episode's seed for sampling.
+        style: ``human`` (default) or ``scripted``: which kind of dialogs the model should imitate.
+        max_len: longest utterance in characters (the env allows 512).
+        min_tokens: generate at least this many tokens (as ``gameplay eval ... --min-tokens``).
+        threads: torch CPU threads (0: leave torch's setting).
+    """
+
+    def __init__(
+        self,
+        checkpoint: str,
+        method: str = "greedy",
+        temperature: float | str = 1.0,
+        top_p: float | str = 0.9,
+        num_beams: int | str = 4,
+        seed_offset: int | str = 0,
+        style: str = "human",
+        max_len: int | str = 512,
+        min_tokens: int | str = 1,
+        threads: int | str = 0,
+        **_: Any,
+    ):
+        if not checkpoint:
+            raise ValueError("seq2seq: give a checkpoint folder, e.g. --guide seq2seq:runs/guide-tiny/best")
+        checkpoint, opts = parse_spec(checkpoint)
+        method = opts.pop("method", method)
+        temperature = opts.pop("temperature", temperature)
+        top_p = opts.pop("top_p", top_p)
+        num_beams = opts.pop("num_beams", num_beams)
+        seed_offset = opts.pop("seed_offset", seed_offset)
+        style = opts.pop("style", style)
+        min_tokens = opts.pop("min_tokens", min_tokens)
+        if opts:
+            raise ValueError(
+                f"seq2seq: unknown option(s) {sorted(opts)}; valid: method, temperature, top_p, num_beams, seed_offset, style, min_tokens"
+            )
+        if style not in STYLES:
+            raise ValueError(f"seq2seq: style must be one of {STYLES}, not {style!r}")
+        if int(threads) > 0:
+            torch.set_num_threads(int(threads))
+        self.model = Seq2SeqModel.from_pretrained(resolve_checkpoint(checkpoint, "seq2seq"))
+        self.role = self.model.config.role
+        self.method, self.temperature, self.top_p = method, float(temperature), float(top_p)
+        self.num_beams, self.seed_offset, self.style, self.max_len = (
+            int(num_beams),
+            int(seed_offset),
+            style,
+            int(max_len),
+        )
+        self.min_tokens = int(min_tokens)
+        self._seeds: dict[int, int] = {}
+        self._count: dict[int, int] = {}
+        self._steps = StepsSinceAnswer()
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        """Start episodes in ``slots`` (default 0..len(seeds)-1, forgetting the others)."""
+        fresh, pairs = reset_pairs(seeds, slots)
+        if fresh:
+            self._seeds, self._count = {}, {}
+        for s, seed in pairs:
+            self._seeds[s], self._count[s] = seed, 0
+        self._steps.reset(len(pairs), [s for s, _ in pairs])
+
+    def inputs(
+        self, observations: Sequence[Mapping[str, Any]], slots: Sequence[int]
+    ) -> tuple[list[str], list | None]:
+        """The model's source texts (and the guide's step features) for these observations."""
+        if self.role == GUIDE:
+            # the guide reads the env's look-ahead JSON; the step features come from the same JSON
+            sources = [
+                guide_input(o["target"], o["dialog"], o["question"], o["path"], self.style)
+                for o in observations
+            ]
+            feats = [step_features(o["path"], self.model.config.lookahead) for o in observations]
+            return sources, feats
+        sources = [
+            questioner_input(o["target"], o["dialog"], o["tags"], self._steps.update(s, o), self.style)
+            for o, s in zip(observations, slots)
+        ]
+        return sources, None
+
+    def act(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> list[str]:
+        """One utterance per observation, decoded in one batch."""
+        slots = slot_ids(observations, slots)
+        sources, feats = self.inputs(observations, slots)
+        seeds = []
+        for s in slots:
+            k = self._count.get(s, 0)
+            self._count[s] = k + 1
+            seeds.append(_mix(self._seeds.get(s, 0), self.seed_offset, k))
+        texts = self.model.generate(
+            sources,
+            feats,
+            method=self.method,
+            temperature=self.temperature,
+            top_p=self.top_p,
+            num_beams=self.num_beams,
+            seed=seeds,
+            min_new_tokens=self.min_tokens,
+        )
+        return [sanitize(t, self.max_len) or _FALLBACK[self.role] for t in texts]
+
+
+def parse_spec(spec: str) -> tuple[str, dict[str, str]]:
+    """``"DIR,style=scripted,method=sample"`` -> ``("DIR", {"style": "scripted", "method": "sample"})``:
+    options after the checkpoint folder, so that the command line can set them
+    (``--guide seq2seq:runs/guide-tiny/best,method=sample,top_p=0.8``)."""
+    head, *rest = str(spec).split(",")
+    opts = {}
+    for item in rest:
+        k, sep, v = item.partition("=")
+        if not sep:
+            raise ValueError(f"seq2seq: option {item!r} in {spec!r} is not KEY=VALUE")
+        opts[k.strip()] = v.strip()
+    return head, opts
+
+
+def _mix(seed: int, offset: int, k: int) -> int:
+    """A 63-bit seed from (episode seed, offset, utterance number)."""
+    x = (seed * 1_000_003 + offset * 7919 + k * 104_729 + 0x5EED) & ((1 << 63) - 1)
+    x ^= x >> 31
+    return (x * 0x9E3779B97F4A7C15) & ((1 << 63) - 1)

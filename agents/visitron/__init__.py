@@ -1,0 +1,1 @@
+"""The VISITRON navigator: model, features, data, policy, train, eval and encoder pre-training (torch)."""

@@ -1,0 +1,213 @@
+"""``gameplay eval navigator``: roll a navigator out on NDH instances and score it like ``gameplay score``.
+
+Each instance is played in the real env (:class:`gameplay.env.raw_env`) from its start viewpoint and
+heading, with its dialog history as the (fixed) dialog text and its end panoramas as the goal; the
+navigator acts until it stops or ``max_steps`` navigation actions. The trajectories are written in the
+leaderboard format and scored with :func:`gameplay.score.score_predictions`, so the printed figures
+are exactly what ``gameplay score`` gives for the written file.
+
+``--checkpoint`` is a VISITRON checkpoint directory, several joined by ``+`` (an ensemble that acts on
+the mean of their action probabilities), or a navigator name for baselines (``random``,
+``target-only``, ``follower``...), played in viewpoint selection.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from agents.checkpoints import resolve_checkpoint
+from scenarios.datasets import NDHInstance, read_ndh
+from scenarios.errors import ScenarioError
+from scenarios.scene import Game, Scene, load_matterport_scene
+from scenarios.sets import GameSet
+
+__all__ = ["instance_games", "load_scenes", "rollout", "evaluate", "main", "default_data_dir"]
+
+
+def default_data_dir(data: str | None) -> Path:
+    """``--data``, else $CVDN_DATA, else ``../shared/data`` beside the repository."""
+    if data:
+        return Path(data).expanduser()
+    if os.environ.get("CVDN_DATA"):
+        return Path(os.environ["CVDN_DATA"])
+    return Path(__file__).resolve().parents[3] / "shared" / "data"
+
+
+def instance_games(instances: Sequence[NDHInstance]) -> list[Game]:
+    """One game per NDH instance: start = its start viewpoint and heading, goal = its end panoramas."""
+    return [
+        Game(
+            game_id=f"ndh-instance:{i.inst_idx}",
+            scan=i.scan,
+            target=i.target,
+            start=i.start_pano,
+            end_region="",
+            end_panos=i.end_panos,
+            start_heading=i.start_heading,
+            dialog=i.dialog,
+            source="ndh-instance",
+        )
+        for i in instances
+    ]
+
+
+def load_scenes(
+    data_dir: str | Path, scans: Sequence[str], cache: dict[str, Scene] | None = None
+) -> dict[str, Scene]:
+    """The real houses of ``scans`` (each loaded once; ``cache`` shares them between calls)."""
+    cache = {} if cache is None else cache
+    for s in dict.fromkeys(scans):
+        if s not in cache:
+            cache[s] = load_matterport_scene(data_dir, s, with_games=False)
+    return {s: cache[s] for s in scans}
+
+
+def rollout(
+    policy: Any,
+    instances: Sequence[NDHInstance],
+    scenes: dict[str, Scene],
+    action_space: str = "viewpoint",
+    max_steps: int = 20,
+    batch_size: int = 32,
+    features: Any = None,
+) -> list[dict]:
+    """Play ``policy`` on each instance in the env, ``batch_size`` at a time; leaderboard predictions."""
+    from agents.visitron.data import dialog_text
+    from gameplay.env import raw_env
+    from scenarios.features import SemanticFeatures
+
+    games = instance_games(instances)
+    gs = GameSet(spec="ndh-instances", scenes={g.scan: scenes[g.scan] for g in games}, games=games)
+    features = features if features is not None else SemanticFeatures(gs.scenes)
+    n_env = max(1, min(batch_size, len(games)))
+    envs = [
+        raw_env(games=gs, features=features, mode="general", action_space=action_space, max_steps=max_steps)
+        for _ in range(n_env)
+    ]
+    dialogs = [dialog_text(i.dialog) for i in instances]
+    preds: list[dict | None] = [None] * len(games)
+    job: list[int | None] = [None] * n_env
+    nxt = 0
+
+    def start(s: int) -> None:
+        nonlocal nxt
+        if nxt >= len(games):
+            job[s] = None
+            return
+        k, nxt = nxt, nxt + 1
+        job[s] = k
+        e = envs[s]
+        e.reset(seed=instances[k].inst_idx, options={"game": k})
+        e.game.dialog_text = dialogs[k]
+        policy.reset([instances[k].inst_idx], [s])
+
+    policy.reset([])
+    for s in range(n_env):
+        start(s)
+    while any(j is not None for j in job):
+        live = [s for s in range(n_env) if job[s] is not None]
+        for s in live:
+            if envs[s].agent_selection != "navigator":
+                raise RuntimeError(
+                    f"instance {instances[job[s]].inst_idx}: the navigator asked a question; static NDH "
+                    "evaluation has a fixed dialog (use a navigator that does not ask)"
+                )
+        obs = [envs[s].observe("navigator") for s in live]
+        infos = [envs[s].infos["navigator"] for s in live]
+        actions = policy.act(obs, infos, live)
+        for s, a in zip(live, actions):
+            e = envs[s]
+            e.step(int(a))
+            if e.game.done:
+                k = job[s]
+                st = e.game
+                g = st.graph
+                traj = []
+                for t, vi in enumerate(st.trajectory):
+                    h = float(g.heading[st.trajectory[t - 1], vi]) if t else float(games[k].start_heading)
+                    traj.append([g.ids[vi], round(h, 6), 0.0])
+                preds[k] = {"inst_idx": instances[k].inst_idx, "trajectory": traj}
+                start(s)
+    return preds  # type: ignore[return-value]
+
+
+def evaluate(
+    policy: Any,
+    ndh_path: str | Path,
+    data_dir: str | Path,
+    path_type: str = "planner_path",
+    action_space: str = "viewpoint",
+    max_steps: int = 20,
+    batch_size: int = 32,
+    instances: Sequence[NDHInstance] | None = None,
+    scene_cache: dict[str, Scene] | None = None,
+    features: Any = None,
+) -> tuple[dict, list[dict]]:
+    """Roll out on the instances of ``ndh_path`` (or the given subset of them) and score them with
+    :func:`gameplay.score.score_predictions`. Returns (summary, predictions)."""
+    from gameplay.score import score_predictions
+
+    insts = list(instances) if instances is not None else read_ndh(ndh_path)
+    scenes = load_scenes(data_dir, [i.scan for i in insts], scene_cache)
+    preds = rollout(policy, insts, scenes, action_space, max_steps, batch_size, features)
+    summary, _ = score_predictions(ndh_path, preds, data_dir, path_type)
+    return summary, preds
+
+
+def _policy_for(spec: str) -> tuple[Any, str, int, Any]:
+    """(policy, action space, max steps, feature store) for a checkpoint directory, several joined by
+    ``+`` (an ensemble), or a navigator name."""
+    dirs = [Path(d) for d in spec.split("+")]
+    if all(d.is_dir() for d in dirs):
+        from agents.visitron.policy import visitron_navigator
+
+        dirs = [resolve_checkpoint(d, "navigator") for d in dirs]
+        pol = visitron_navigator("+".join(str(d) for d in dirs))
+        tsvs = {json.loads((d / "config.json").read_text()).get("features_tsv") or "" for d in dirs}
+        if len(tsvs) > 1:
+            raise ScenarioError(
+                f"--checkpoint {spec}: the checkpoints were trained on different features {sorted(tsvs)}"
+            )
+        feats = None
+        if tsvs != {""}:
+            from scenarios.features import ImageFeatureTSV
+
+            feats = ImageFeatureTSV(tsvs.pop())
+        return pol, pol.cfg.action_space, pol.cfg.max_steps, feats
+    if len(dirs) > 1:
+        missing = [str(d) for d in dirs if not d.is_dir()]
+        raise ScenarioError(f"--checkpoint {spec}: not checkpoint directories: {', '.join(missing)}")
+    from gameplay.policy import resolve
+
+    return resolve("navigator", spec), "viewpoint", 20, None
+
+
+def main(args: argparse.Namespace) -> int:
+    """The command: print the metrics as one JSON object; write ``--predictions`` when given."""
+    data = default_data_dir(getattr(args, "data", None))
+    policy, space, max_steps, feats = _policy_for(args.checkpoint)
+    summary, preds = evaluate(
+        policy,
+        args.ndh,
+        data,
+        path_type=getattr(args, "path_type", "planner_path") or "planner_path",
+        action_space=space,
+        max_steps=max_steps,
+        batch_size=int(getattr(args, "batch_size", 32) or 32),
+        features=feats,
+    )
+    if getattr(args, "predictions", None):
+        out = Path(args.predictions)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.tmp")
+        tmp.write_text(json.dumps(preds) + "\n")
+        os.replace(tmp, out)
+    json.dump(summary, sys.stdout)
+    sys.stdout.write("\n")
+    return 0

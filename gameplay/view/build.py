@@ -1,0 +1,602 @@
+"""Build the static viewer site from a records folder (``play --out``) or a tournament directory.
+
+Layout of the site (``OUT``)::
+
+    index.html  episode.html  viewer.js  viewer.css   the pages (package data, copied as they are)
+    data/index.js          VIEW.put("index", {...}): lineups, leaderboard, the episode table
+    data/house/<h>.js      one house: viewpoints, edges, floors, rooms (loaded on demand)
+    data/ep/<k>.js         one (scenario, game, seed) group: the episodes of every lineup on it
+    plots/*.png            the tournament report's plots, when it has been written
+
+Episode ``i`` of the site is row ``i`` of the index's table; ``episode.html#e=i`` shows it and
+``episode.html#e=i&vs=j`` shows two episodes of the same group side by side.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import zlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gameplay.record import EpisodeRecord
+from gameplay.tournament.report import LEADERBOARD_METRICS
+from scenarios.errors import DataFileError, ScenarioError
+from scenarios.scene import Game, Scene
+
+__all__ = ["ViewError", "SiteSummary", "build_site", "house_data", "read_data", "ASSETS", "TABLE_METRICS"]
+
+#: The page files copied from the package into every site.
+ASSETS = ("index.html", "episode.html", "viewer.js", "viewer.css")
+#: (metric, title, higher is better) for the leaderboard and the episode table: the report's, and NE.
+TABLE_METRICS: tuple[tuple[str, str, bool], ...] = (
+    *LEADERBOARD_METRICS[:4],
+    ("nav_error", "NE (m)", False),
+    *LEADERBOARD_METRICS[4:],
+)
+#: Pastel fills for rooms; procedural room types keep one colour each across houses.
+PALETTE = (
+    "#c6dbef", "#fdd0a2", "#c7e9c0", "#dadaeb", "#fcbba1", "#fee391", "#d9f0a3", "#bcbddc",
+    "#fbb4c4", "#a6e3e9", "#e5d8bd", "#d4d4d4",
+)  # fmt: skip
+_ROOM_TYPE_ORDER = (
+    "living room", "family room", "dining room", "kitchen", "bedroom", "office", "laundry room",
+    "bathroom", "closet", "hallway", "stairs",
+)  # fmt: skip
+_END = {"running": 0, "stopped": 1, "truncated": 2}
+
+
+class ViewError(ScenarioError):
+    """Input the viewer cannot use (not a records folder, a house it cannot find); names the path."""
+
+
+@dataclass
+class SiteSummary:
+    """What :func:`build_site` wrote."""
+
+    index: Path
+    kind: str  # "tournament" or "records"
+    episodes: int
+    houses: int
+    groups: int
+    bytes: int
+
+
+@dataclass
+class _Episode:
+    lineup: str
+    scenario: str
+    seed: int
+    record: EpisodeRecord
+    lookahead: int
+
+
+@dataclass
+class _Source:
+    kind: str
+    title: str
+    path: Path
+    episodes: list[_Episode]
+    lineups: list[dict[str, Any]]  # name, agents, and metrics {m: {mean, lo, hi}}, in rank order
+    games: dict[str, tuple[Game, Scene]]
+    plots: list[Path]
+    notes: list[str]
+
+
+# ----------------------------------------------------------------------------- entry point
+def build_site(
+    records: str | Path,
+    out: str | Path,
+    data_dir: str | Path | None = None,
+    games: str | None = None,
+    lookahead: int = 5,
+) -> SiteSummary:
+    """Write the viewer for ``records`` (a ``play --out`` folder, its ``records.jsonl``, or a tournament
+    directory) into ``out``; returns where its index is.
+
+    ``data_dir`` is needed for real houses; ``games`` (a game-set spec) names the games when they cannot
+    be found from the records alone (NDH/R2R games); ``lookahead`` is the guide's look-ahead of records
+    folders (tournaments know theirs).
+    """
+    src = _read_source(Path(records), data_dir, games, lookahead)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ViewError(f"{out}: --out must be a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("data", "plots"):
+        if (out / stale).is_dir() and (out / "data" / "index.js").is_file():
+            shutil.rmtree(out / stale)
+    static = resources.files("gameplay.view") / "static"
+    for name in ASSETS:
+        (out / name).write_bytes((static / name).read_bytes())
+    plots = []
+    if src.plots:
+        (out / "plots").mkdir(exist_ok=True)
+        for p in src.plots:
+            shutil.copyfile(p, out / "plots" / p.name)
+            plots.append(p.name)
+    written = _write_data(src, out / "data", plots)
+    total = written + sum(f.stat().st_size for f in out.glob("*") if f.is_file())
+    total += sum(f.stat().st_size for f in (out / "plots").glob("*")) if plots else 0
+    return SiteSummary(
+        index=out / "index.html",
+        kind=src.kind,
+        episodes=len(src.episodes),
+        houses=len({s.name for _, s in src.games.values()}),
+        groups=len({(e.scenario, e.record.game_id, e.seed) for e in src.episodes}),
+        bytes=total,
+    )
+
+
+# ----------------------------------------------------------------------------- reading
+def _read_source(path: Path, data_dir: str | Path | None, games: str | None, lookahead: int) -> _Source:
+    if not path.exists():
+        raise ViewError(f"{path}: no such file or directory")
+    if path.is_dir() and (path / "results.sqlite").is_file():
+        return _read_tournament(path, data_dir, games)
+    jsonl = path / "records.jsonl" if path.is_dir() else path
+    if not jsonl.is_file():
+        raise ViewError(
+            f"{path}: not a records folder (no records.jsonl, as `gameplay play --out` writes) "
+            "nor a tournament directory (no results.sqlite)"
+        )
+    return _read_records(jsonl, data_dir, games, lookahead)
+
+
+def _parse_record(text: str, where: Path, line: str) -> EpisodeRecord:
+    try:
+        d = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataFileError(where, f"{line}: not valid JSON ({exc})") from None
+    if not isinstance(d, dict) or not isinstance(d.get("trajectory"), list) or not d["trajectory"]:
+        raise DataFileError(where, f"{line}: not an episode record (no trajectory)")
+    try:
+        return EpisodeRecord.from_dict(d)
+    except TypeError as exc:
+        raise DataFileError(where, f"{line}: not an episode record ({exc})") from None
+
+
+def _read_records(jsonl: Path, data_dir: str | Path | None, games: str | None, lookahead: int) -> _Source:
+    recs = [
+        _parse_record(text, jsonl, f"line {n}")
+        for n, text in enumerate(jsonl.read_text().splitlines(), 1)
+        if text.strip()
+    ]
+    if not recs:
+        raise DataFileError(jsonl, "no episode records")
+    folder = jsonl.parent.name or "records"
+    scenario = games or "records"
+    eps = [
+        _Episode(_lineup_label(r.lineup) or folder, scenario, int(r.seed or 0), r, lookahead) for r in recs
+    ]
+    lineups = [
+        {"name": n, **_agents_of(eps, n), **_means(eps, n)} for n in dict.fromkeys(e.lineup for e in eps)
+    ]
+    return _Source(
+        kind="records",
+        title=f"records: {jsonl.parent}",
+        path=jsonl,
+        episodes=eps,
+        lineups=lineups,
+        games=_find_games(recs, jsonl, data_dir, games),
+        plots=[],
+        notes=["intervals: 95% bootstrap over episodes"],
+    )
+
+
+def _lineup_label(lineup: dict[str, str]) -> str:
+    return " ".join(f"{k}={v}" for k, v in sorted(lineup.items()) if v) if lineup else ""
+
+
+def _agents_of(eps: Sequence[_Episode], name: str) -> dict[str, Any]:
+    lu = next((e.record.lineup for e in eps if e.lineup == name and e.record.lineup), {})
+    return {k: lu.get(k) for k in ("navigator", "questioner", "guide", "asking")}
+
+
+def _means(eps: Sequence[_Episode], name: str) -> dict[str, Any]:
+    from gameplay.tournament.stats import bootstrap_ci
+
+    mine = [e.record.metrics for e in eps if e.lineup == name]
+    metrics = {}
+    for m, _, _ in TABLE_METRICS:
+        vals = [float(x[m]) for x in mine if m in x]
+        iv = bootstrap_ci(vals, n_resamples=1000, seed=0) if vals else None
+        metrics[m] = _interval(iv.to_dict() if iv else None)
+    return {
+        "games": len({e.record.game_id for e in eps if e.lineup == name}),
+        "episodes": len(mine),
+        "metrics": metrics,
+    }
+
+
+def _interval(d: dict[str, Any] | None) -> dict[str, float | None]:
+    def num(v: Any) -> float | None:
+        return None if v is None or (isinstance(v, float) and math.isnan(v)) else round(float(v), 4)
+
+    d = d or {}
+    return {"mean": num(d.get("mean")), "lo": num(d.get("lo")), "hi": num(d.get("hi"))}
+
+
+def _read_tournament(path: Path, data_dir: str | Path | None, games: str | None) -> _Source:
+    from gameplay.tournament import ResultStore, build_report
+
+    with ResultStore.read(path) as store:
+        spec = store.spec()
+        rows = store.rows(["lineup", "scenario", "game_id", "seed", "record"])
+    db = path / "results.sqlite"
+    if not rows:
+        raise ViewError(f"{db}: no episodes stored yet; run `gameplay tournament run` first")
+    rep = None
+    if (path / "report.json").is_file():
+        try:
+            rep = json.loads((path / "report.json").read_text())
+        except json.JSONDecodeError:
+            rep = None
+    notes = []
+    if not rep or rep.get("episodes", {}).get("stored") != len(rows) or rep.get("spec_hash") != spec.hash:
+        rep = build_report(path)
+        rep["plots"] = []
+        notes.append("plots: run `gameplay tournament report` to add them")
+    look = {lu.name: int(lu.rules.get("lookahead", 5)) for lu in spec.lineups}
+    eps = [
+        _Episode(
+            r["lineup"],
+            r["scenario"],
+            int(r["seed"]),
+            _parse_record(r["record"] or "", db, f"episode {r['lineup']}/{r['game_id']}/seed {r['seed']}"),
+            look.get(r["lineup"], 5),
+        )
+        for r in rows
+    ]
+    by_name = {x["name"]: x for x in rep["lineups"]}
+    lineups = []
+    for name in [n for n in rep["order"] if n in by_name] + [n for n in by_name if n not in rep["order"]]:
+        x = by_name[name]
+        lineups.append(
+            {
+                "name": name,
+                **{
+                    k: x.get(k)
+                    for k in ("navigator", "questioner", "guide", "asking", "mode", "trained_with")
+                },
+                "games": x.get("games"),
+                "episodes": x.get("episodes"),
+                "metrics": {m: _interval(x["metrics"].get(m)) for m, _, _ in TABLE_METRICS},
+            }
+        )
+    for name in dict.fromkeys(e.lineup for e in eps):
+        if name not in by_name:
+            lineups.append({"name": name, **_agents_of(eps, name), **_means(eps, name)})
+    data = data_dir if data_dir is not None else spec.data
+    found: dict[str, tuple[Game, Scene]] = {}
+    specs = [games] if games else list(spec.scenarios)
+    for s in specs:
+        found.update(_games_of_set(s, data))
+    missing = sorted({e.record.game_id for e in eps} - set(found))
+    if missing:
+        raise ViewError(f"{db}: game {missing[0]} is in none of the scenarios {', '.join(specs)}")
+    ci = rep.get("bootstrap", {})
+    notes.insert(
+        0,
+        f"intervals: {int(ci.get('level', 0.95) * 100)}% bootstrap over games ({ci.get('resamples', '?')} resamples)",
+    )
+    return _Source(
+        kind="tournament",
+        title=f"tournament: {rep.get('name', spec.name)}",
+        path=path,
+        episodes=eps,
+        lineups=lineups,
+        games=found,
+        plots=[path / p for p in rep.get("plots", []) if (path / p).is_file()],
+        notes=notes,
+    )
+
+
+def _games_of_set(spec: str, data_dir: str | Path | None) -> dict[str, tuple[Game, Scene]]:
+    from scenarios.sets import load_game_set
+
+    gs = load_game_set(spec, data_dir)
+    return {g.game_id: (g, gs.scene(g)) for g in gs.games}
+
+
+def _find_games(
+    recs: Iterable[EpisodeRecord], where: Path, data_dir: str | Path | None, games: str | None
+) -> dict[str, tuple[Game, Scene]]:
+    """The game and house of every record: from ``games`` when given, else from the scan names
+    (``proc-<seed>`` houses are generated again; real houses are read from ``data_dir``)."""
+    recs = list(recs)
+    if games:
+        found = _games_of_set(games, data_dir)
+    else:
+        found, scenes = {}, {}
+        for r in recs:
+            if r.game_id in found:
+                continue
+            if r.scan not in scenes:
+                scenes[r.scan] = _scene_of_scan(r.scan, where, data_dir)
+            for g in scenes[r.scan].games:
+                found[g.game_id] = (g, scenes[r.scan])
+    for r in recs:
+        if r.game_id not in found:
+            raise ViewError(
+                f"{where}: game {r.game_id} (house {r.scan}) is not a game of its house; "
+                "name its game set with --games SPEC (e.g. ndh:FILE)"
+            )
+    return found
+
+
+def _scene_of_scan(scan: str, where: Path, data_dir: str | Path | None) -> Scene:
+    if scan.startswith("proc-") and scan[5:].isdigit():
+        from scenarios.procedural import generate_house
+
+        return generate_house(int(scan[5:]))
+    if data_dir is None:
+        raise ViewError(f"{where}: house {scan} is a real house: pass --data DIR")
+    from scenarios.scene import load_matterport_scene
+
+    return load_matterport_scene(data_dir, scan)
+
+
+# ----------------------------------------------------------------------------- houses
+def _floors(scene: Scene) -> tuple[np.ndarray, int]:
+    """The floor (0 = lowest) of each viewpoint, and the number of floors."""
+    g = scene.graph
+    z = g.positions[:, 2]
+    rooms = {r["id"]: r for r in (scene.layout or {}).get("rooms", [])}
+    stairs = {s["region"] for s in (scene.layout or {}).get("stairs", [])}
+    if rooms:
+        fl = np.array(
+            [
+                int(rooms[r]["floor"]) if (r := scene.region_of.get(v)) in rooms and r not in stairs else -1
+                for v in g.ids
+            ]
+        )
+        n = max(int(fl.max()) + 1, 1)
+        means = np.array([z[fl == f].mean() if (fl == f).any() else np.inf for f in range(n)])
+        for k in np.flatnonzero(fl < 0):
+            fl[k] = int(np.abs(means - z[k]).argmin())
+        return fl, n
+    order = np.argsort(z, kind="stable")
+    cuts = np.flatnonzero(np.diff(z[order]) > 1.0) + 1
+    groups = [grp for grp in np.split(order, cuts) if len(grp)]
+    big = [grp for grp in groups if len(grp) >= 3] or groups
+    centres = np.array([z[grp].mean() for grp in big])
+    fl = np.abs(z[:, None] - centres[None, :]).argmin(axis=1)
+    return fl.astype(int), len(big)
+
+
+def _colour(key: str) -> str:
+    base = key.rstrip("0123456789 ").strip()
+    if base in _ROOM_TYPE_ORDER:
+        return PALETTE[_ROOM_TYPE_ORDER.index(base) % len(PALETTE)]
+    return PALETTE[zlib.crc32(key.encode()) % len(PALETTE)]
+
+
+def _hull(points: np.ndarray) -> list[list[float]]:
+    """Convex hull (monotone chain) of 2-D points, counter-clockwise."""
+    pts = sorted({(round(float(x), 2), round(float(y), 2)) for x, y in points})
+    if len(pts) < 3:
+        return [list(p) for p in pts]
+
+    def cross(o: tuple, a: tuple, b: tuple) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple] = []
+    upper: list[tuple] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return [list(p) for p in lower[:-1] + upper[:-1]]
+
+
+def house_data(scene: Scene) -> dict[str, Any]:
+    """One house for the map: viewpoints ``[x, -y, floor]`` (map coordinates: +y world is up on the
+    page), edges, floor names and rooms (rectangles of a procedural plan, else hulls of a region's
+    viewpoints), with each viewpoint's room index."""
+    g = scene.graph
+    fl, n_floors = _floors(scene)
+    xy = np.round(g.positions[:, :2] * np.array([1.0, -1.0]), 2)
+    rooms: list[dict[str, Any]] = []
+    index: dict[str, int] = {}
+    layout_rooms = (scene.layout or {}).get("rooms", [])
+    stairs = {s["region"]: s for s in (scene.layout or {}).get("stairs", [])}
+    for r in layout_rooms:
+        span = stairs[r["id"]]["floors"] if r["id"] in stairs else (r["floor"], r["floor"])
+        index[r["id"]] = len(rooms)
+        rooms.append(
+            {
+                "id": r["id"],
+                "name": r.get("name", r.get("type", r["id"])),
+                "colour": _colour(r.get("type", r["id"])),
+                "floors": list(range(int(span[0]), int(span[1]) + 1)),
+                "rect": [
+                    round(r["x0"], 2),
+                    round(-r["y1"], 2),
+                    round(r["x1"] - r["x0"], 2),
+                    round(r["y1"] - r["y0"], 2),
+                ],
+            }
+        )
+    if not layout_rooms:
+        for rid, vps in sorted(scene.region_viewpoints.items(), key=lambda kv: _num_key(kv[0])):
+            ks = np.array([g.idx(v) for v in vps])
+            polys = {}
+            for f in sorted(set(fl[ks].tolist())):
+                pts = xy[ks[fl[ks] == f]]
+                pad = np.array([[-0.6, -0.6], [-0.6, 0.6], [0.6, -0.6], [0.6, 0.6]])
+                polys[str(f)] = _hull((pts[:, None, :] + pad[None]).reshape(-1, 2))
+            index[rid] = len(rooms)
+            label = scene.region_label.get(rid, f"room {rid}")
+            rooms.append(
+                {
+                    "id": rid,
+                    "name": label,
+                    "colour": _colour(label),
+                    "floors": sorted(map(int, polys)),
+                    "poly": polys,
+                }
+            )
+    return {
+        "name": scene.name,
+        "kind": scene.kind,
+        "floors": [f"floor {f + 1}" for f in range(n_floors)] if n_floors > 1 else ["floor 1"],
+        "ids": list(g.ids),
+        "vp": [[float(x), float(y), int(f)] for (x, y), f in zip(xy.tolist(), fl.tolist())],
+        "room": [index.get(scene.region_of.get(v, ""), -1) for v in g.ids],
+        "edges": g.edges.tolist(),
+        "rooms": rooms,
+    }
+
+
+def _num_key(r: str) -> tuple[int, str]:
+    return (int(r), r) if r.isdigit() else (10**9, r)
+
+
+# ----------------------------------------------------------------------------- episodes
+def _step_positions(rec: EpisodeRecord, steps: Sequence[int]) -> tuple[list[int], bool]:
+    """The trajectory position at each of ``steps`` (navigation steps). Exact when the record has one
+    position per navigation step (viewpoint selection); spread evenly over the path otherwise
+    (turn-based records keep moves only)."""
+    last = len(rec.trajectory) - 1
+    n = int(rec.metrics.get("steps", last))
+    exact = n == last
+    return [min(s, last) if exact else min(round(s * last / max(n, 1)), last) for s in steps], exact
+
+
+def _episode_data(ep: _Episode, scene: Scene, goal: np.ndarray, lineup: int) -> dict[str, Any]:
+    g = scene.graph
+    rec = ep.record
+    traj = [g.idx(v) for v in rec.trajectory]
+    pos, exact = _step_positions(rec, [u.step for u in rec.transcript])
+    look: dict[str, list[int]] = {}
+    for k, (u, p) in enumerate(zip(rec.transcript, pos)):
+        if u.speaker == "guide":
+            here = traj[p]
+            near = int(goal[int(g.dist[here, goal].argmin())])
+            look[str(k)] = g.shortest_path_idx(here, near)[: ep.lookahead + 1]
+    end = "stopped" if rec.terminated else ("truncated" if rec.truncated else "running")
+    return {
+        "lineup": lineup,
+        "traj": traj,
+        "ut": [[u.step, u.speaker, u.text, p] for u, p in zip(rec.transcript, pos)],
+        "ask": _step_positions(rec, rec.ask_steps)[0],
+        "look": look,
+        "lookahead": ep.lookahead,
+        "exact": exact,
+        "end": end,
+        "env_seed": rec.seed,
+        "metrics": {k: round(float(v), 4) for k, v in sorted(rec.metrics.items())},
+    }
+
+
+def _js(key: str, obj: Any) -> str:
+    return f"VIEW.put({json.dumps(key)},{json.dumps(obj, separators=(',', ':'))});\n"
+
+
+def read_data(site: str | Path, key: str) -> Any:
+    """The object that ``site/data/<key>.js`` puts (``"index"``, ``"house/0"``, ``"ep/3"``)."""
+    path = Path(site) / "data" / f"{key}.js"
+    text = path.read_text()
+    head = f"VIEW.put({json.dumps(key)},"
+    if not (text.startswith(head) and text.endswith(");\n")):
+        raise DataFileError(path, "not a viewer data file")
+    return json.loads(text[len(head) : -3])
+
+
+def _write_data(src: _Source, data: Path, plots: list[str]) -> int:
+    """Write data/index.js, the houses and the episode groups; returns the bytes written."""
+    (data / "house").mkdir(parents=True, exist_ok=True)
+    (data / "ep").mkdir(exist_ok=True)
+    written = 0
+
+    def put(path: Path, key: str, obj: Any) -> None:
+        nonlocal written
+        text = _js(key, obj)
+        path.write_text(text)
+        written += len(text)
+
+    lineup_idx = {x["name"]: k for k, x in enumerate(src.lineups)}
+    scenarios = list(dict.fromkeys(e.scenario for e in src.episodes))
+    game_ids = list(dict.fromkeys(e.record.game_id for e in src.episodes))
+    houses = list(dict.fromkeys(src.games[gid][1].name for gid in game_ids))
+    game_rows = []
+    goals: dict[str, np.ndarray] = {}
+    for gid in game_ids:
+        game, scene = src.games[gid]
+        goals[gid] = np.array([scene.graph.idx(v) for v in game.end_panos], dtype=np.int64)
+        game_rows.append([gid, houses.index(scene.name), game.target, game.end_region])
+    for h, name in enumerate(houses):
+        scene = next(s for _, s in src.games.values() if s.name == name)
+        put(data / "house" / f"{h}.js", f"house/{h}", house_data(scene))
+    groups: dict[tuple[str, str, int], int] = {}
+    members: list[list[int]] = []
+    rows = []
+    for i, ep in enumerate(src.episodes):
+        key = (ep.scenario, ep.record.game_id, ep.seed)
+        if key not in groups:
+            groups[key] = len(members)
+            members.append([])
+        members[groups[key]].append(i)
+        m = ep.record.metrics
+        rows.append(
+            [
+                lineup_idx[ep.lineup],
+                scenarios.index(ep.scenario),
+                game_ids.index(ep.record.game_id),
+                ep.seed,
+                groups[key],
+                *[None if m.get(k) is None else round(float(m[k]), 3) for k, _, _ in TABLE_METRICS],
+                _END[
+                    "stopped" if ep.record.terminated else ("truncated" if ep.record.truncated else "running")
+                ],
+            ]
+        )
+    for (scenario, gid, seed), k in groups.items():
+        game, scene = src.games[gid]
+        goal = goals[gid]
+        region = game.end_region
+        put(
+            data / "ep" / f"{k}.js",
+            f"ep/{k}",
+            {
+                "scenario": scenario,
+                "game": game_ids.index(gid),
+                "seed": seed,
+                "house": houses.index(scene.name),
+                "start": scene.graph.idx(game.start),
+                "goal": goal.tolist(),
+                "goal_region": region,
+                "episodes": {
+                    str(i): _episode_data(src.episodes[i], scene, goal, lineup_idx[src.episodes[i].lineup])
+                    for i in members[k]
+                },
+            },
+        )
+    index = {
+        "kind": src.kind,
+        "title": src.title,
+        "source": str(src.path),
+        "notes": src.notes,
+        "metrics": [[m, t, hb] for m, t, hb in TABLE_METRICS],
+        "lineups": src.lineups,
+        "scenarios": scenarios,
+        "games": game_rows,
+        "houses": houses,
+        "columns": ["lineup", "scenario", "game", "seed", "group", *[m for m, _, _ in TABLE_METRICS], "end"],
+        "rows": rows,
+        "plots": plots,
+    }
+    put(data / "index.js", "index", index)
+    return written

@@ -1,0 +1,245 @@
+"""Game-play imitation (DAgger): the per-episode mixes, the recording navigator, the replay that must
+match play, and the training command."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from agents.dagger import train as dagger
+from agents.dagger.batch import piece_batch
+from agents.dagger.collect import DaggerNavigator, Replay
+from agents.dagger.houses import house_split, train_houses
+from agents.dagger.mix import MixedPolicy, mixed, parse_mix
+from agents.text import load_tokenizer
+from agents.visitron.model import VisitronConfig, build_model
+from agents.visitron.policy import VisitronNavigatorPolicy
+from gameplay.env import raw_env
+from gameplay.play import BatchRunner
+from gameplay.policy import make_lineup, resolve
+from scenarios.errors import ScenarioError
+from scenarios.sets import load_game_set
+
+TINY = dict(hidden_size=32, num_layers=1, num_heads=2, intermediate_size=64, decoder_hidden=32)
+
+
+@pytest.fixture(scope="module")
+def tok():
+    return load_tokenizer()
+
+
+@pytest.fixture(scope="module")
+def games():
+    return load_game_set("procedural:3:5")
+
+
+def _model(tok, seed: int = 0):
+    torch.manual_seed(seed)
+    return build_model(VisitronConfig(**TINY, reset_on_dialog=True), tok).eval()
+
+
+def _lineup(nav, schedule: str = "every:3"):
+    return make_lineup(nav, "template", "template", asking=schedule, options={})
+
+
+def test_parse_mix_reads_weights_and_names_the_bad_item():
+    assert parse_mix("template=2; random-answer", "guides") == [("template", 2.0), ("random-answer", 1.0)]
+    assert parse_mix("every:4; never=0.5", "schedules") == [("every:4", 1.0), ("never", 0.5)]
+    with pytest.raises(ScenarioError, match="'x'"):
+        parse_mix("template=x", "guides")
+    with pytest.raises(ScenarioError, match="no policy"):
+        parse_mix("template=0", "guides")
+
+
+def test_mixed_policy_draws_per_seed_by_weight_and_routes_slots():
+    class Const:
+        def __init__(self, v):
+            self.v, self.resets = v, []
+
+        def reset(self, seeds, slots=None):
+            self.resets.append((list(seeds), slots))
+
+        def act(self, observations, infos=None, slots=None):
+            return [self.v] * len(observations)
+
+    a, b = Const("a"), Const("b")
+    mix = MixedPolicy([a, b], [3, 1], ["a", "b"], salt="t")
+    seeds = list(range(400))
+    draws = [mix.draw(s) for s in seeds]
+    assert draws == [mix.draw(s) for s in seeds]  # deterministic in the seed
+    assert 0.65 < draws.count(0) / len(draws) < 0.85
+    mix.reset(seeds[:6], list(range(6)))
+    got = mix.act([{}] * 6, None, list(range(6)))
+    assert got == ["ab"[draws[s]] for s in range(6)]
+    assert all(slots for _, slots in a.resets + b.resets)  # each member reset for its own slots only
+
+
+def test_mixed_asker_plays_each_episode_with_its_schedule(tok, games):
+    asker = mixed("asking", "every:1; never", salt="s")
+    nav = resolve("navigator", "follower")
+    lineup = _lineup(nav, schedule=asker)
+    runner = BatchRunner(lambda: raw_env(games=games, mode="general"), lineup, batch_size=4)
+    eps = [(k % len(games), 100 + k) for k in range(8)]
+    recs = runner.run(eps)
+    for (_, seed), rec in zip(eps, recs):
+        asked = rec.metrics["questions"] > 0
+        assert asked == (asker.names[asker.draw(seed)] == "every:1")
+
+
+def test_beta_one_plays_the_oracle_and_labels_its_moves(tok, games):
+    nav = DaggerNavigator(VisitronNavigatorPolicy(model=_model(tok), tokenizer=tok), beta=1.0)
+    make = lambda: raw_env(games=games, mode="general")  # noqa: E731
+    runner = BatchRunner(make, _lineup(nav), batch_size=3)
+    oracle = BatchRunner(make, _lineup(resolve("navigator", "oracle")), batch_size=3)
+    eps = [(g, 7) for g in range(len(games))]
+    recs, ref = runner.run(eps), oracle.run(eps)
+    assert [r.trajectory for r in recs] == [r.trajectory for r in ref]
+    trajs = nav.take()
+    assert len(trajs) == len(eps)
+    for tr in trajs:
+        assert all(m.action == m.label for m in tr.moves)
+        assert tr.moves[-1].label == 0  # STOP in the goal region
+        assert len(tr.segments) >= 2  # the answers changed the dialog
+
+
+def test_beta_zero_argmax_plays_as_the_learner_alone(tok, games):
+    model = _model(tok, seed=3)
+    learner = VisitronNavigatorPolicy(model=model, tokenizer=tok)
+    nav = DaggerNavigator(VisitronNavigatorPolicy(model=model, tokenizer=tok), beta=0.0, sample=False)
+    eps = [(g, 11) for g in range(len(games))]
+    make = lambda: raw_env(games=games, mode="general", max_steps=8)  # noqa: E731
+    a = BatchRunner(make, _lineup(nav), batch_size=3).run(eps)
+    b = BatchRunner(make, _lineup(learner), batch_size=3).run(eps)
+    assert [r.trajectory for r in a] == [r.trajectory for r in b]
+
+
+def test_replayed_pieces_give_the_probabilities_play_computed(tok, games):
+    """The training batch reproduces play: the same logits at every recorded move."""
+    model = _model(tok, seed=5)
+    learner = VisitronNavigatorPolicy(model=model, tokenizer=tok)
+    seen: list[np.ndarray] = []
+    step = learner._step
+
+    def spy(observations, sl):
+        probs, st, out = step(observations, sl)
+        seen.extend(probs)
+        return probs, st, out
+
+    learner._step = spy
+    nav = DaggerNavigator(learner, beta=0.5, sample=True, seed=1)
+    runner = BatchRunner(
+        lambda: raw_env(games=games, mode="general", max_steps=10), _lineup(nav), batch_size=1
+    )
+    runner.run([(0, 3)])
+    (tr,) = nav.take()
+    assert len(seen) == len(tr.moves) and len(tr.pieces()) >= 2
+    pieces = tr.pieces()
+    batch, targets = piece_batch(pieces, tok, model.config, 40)
+    with torch.no_grad():
+        logits = model(batch, targets)["logits"]  # (B, T, A)
+    k = 0
+    for bi, p in enumerate(pieces):
+        for t in range(len(p.moves)):
+            lg = logits[bi, t].clone()
+            lg[~batch["steps"].mask[bi, t]] = -torch.inf
+            probs = torch.softmax(lg, -1).numpy()
+            np.testing.assert_allclose(probs, seen[k][: len(probs)], atol=1e-4)
+            assert targets[bi, t] == p.moves[t].label
+            k += 1
+
+
+def test_replay_keeps_the_newest_pieces():
+    from agents.dagger.collect import Move, Segment, Trajectory
+
+    seg = Segment("t", "", "", np.zeros((36, 4)), 0.0, 0.0)
+    mv = lambda s: Move(s, np.zeros((36, 4)), np.zeros((1, 4)), np.zeros(4), np.ones(3), 0, 0)  # noqa: E731
+    tr = Trajectory("t", [seg, seg], [mv(0), mv(0), mv(1)])
+    assert [len(p.moves) for p in tr.pieces()] == [2, 1]
+    r = Replay(3)
+    r.extend([tr, tr])
+    assert len(r) == 3 and r.moves() == 4
+
+
+def _small_config(path: Path, rounds: int) -> Path:
+    cfg = {
+        **TINY,
+        "procedural_games": "procedural:4:1",
+        "real_houses": False,
+        "val_games": "procedural:2:91",
+        "rounds": rounds,
+        "episodes_per_round": 8,
+        "batch_envs": 8,
+        "updates_per_round": 6,
+        "batch_size": 16,
+        "beta_rounds": 1000,  # the oracle drives: a fixed state distribution, so the loss must fall
+        "val_every": 3,
+        "lr": 0.003,
+    }
+    path.write_text("\n".join(f"{k}: {v}" for k, v in cfg.items()) + "\n")
+    return path
+
+
+def test_train_command_lowers_loss_saves_and_resumes(tmp_path):
+    from gameplay.cli import main
+
+    cfg = _small_config(tmp_path / "c.yaml", rounds=6)
+    out = tmp_path / "run"
+    assert main(["train", "dagger", "--config", str(cfg), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    first, last = summary["first_losses"], summary["last_losses"]
+    assert np.mean(last[-2:]) < np.mean(first[:2])
+    rows = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["round"] for r in rows] == [3, 6] and all(0 < r["rollout_share"] < 1 for r in rows)
+    assert (out / "best" / "model.safetensors").is_file() and (out / "last" / "trainer_state.pt").is_file()
+    # the checkpoint plays, and decodes as it was trained (reset_on_dialog)
+    nav = resolve("navigator", f"visitron:{out}")  # the run folder is the checkpoint
+    assert nav.cfg.reset_on_dialog
+    # resume: more rounds continue from round 6
+    assert main(["train", "dagger", "--config", str(cfg), "--out", str(out), "--set", "rounds=7"]) == 0
+    assert json.loads((out / "summary.json").read_text())["rounds"] == 7
+    # another config on the same --out is refused, with exit status 2
+    assert main(["train", "dagger", "--config", str(cfg), "--out", str(out), "--set", "lr=0.1"]) == 2
+
+
+def test_beta_decays_linearly_to_zero():
+    cfg = dagger.DaggerConfig(beta_start=1.0, beta_rounds=4)
+    assert [dagger.beta_at(r, cfg) for r in range(6)] == [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]
+
+
+def test_house_split_trains_only_on_train_houses(data_dir):
+    split = house_split(data_dir, "ndh/val_seen.json", 0.33, 0.15, 0)
+    allowed = set(train_houses(data_dir))
+    assert set(split.train) <= allowed and set(split.val) <= allowed and set(split.test) <= allowed
+    assert not (set(split.train) & (set(split.val) | set(split.test)))
+    assert len(split.test) >= 10 and len(split.train) >= 20
+    held = json.loads((data_dir / "splits.json").read_text())
+    assert not set(split.train) & (set(held["val_unseen"]) | set(held["test"]))
+
+
+def test_seed_table_averages_seeds_per_episode_and_pairs_with_the_follower(tmp_path):
+    import yaml
+
+    from agents.dagger.evaluate import seed_table
+    from gameplay.cli import main
+
+    lineups = [
+        {"name": "dagger0@every4", "navigator": "random", "asking": "every:4"},
+        {"name": "dagger1@every4", "navigator": "target-only", "asking": "every:4"},
+        {"name": "follower@every4", "navigator": "follower", "asking": "every:4"},
+    ]
+    spec = {"name": "t", "scenarios": ["procedural:2:3"], "seeds": 1, "mode": "general", "lineups": lineups}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(spec))
+    out = tmp_path / "t"
+    assert main(["tournament", "run", str(tmp_path / "s.yaml"), "--out", str(out), "--no-progress"]) == 0
+    rows = {(r["navigator"], r["condition"]): r for r in seed_table(out)}
+    d, f = rows[("dagger", "every4")], rows[("follower", "every4")]
+    assert d["seeds"] == 2 and f["seeds"] == 1
+    assert d["gp"]["mean"] == pytest.approx(
+        np.mean(d["per_seed_gp"]), abs=0.01
+    )  # per-seed figures are rounded
+    diff = d["gp_minus_follower"]
+    assert diff["diff_mean"] == pytest.approx(d["gp"]["mean"] - f["gp"]["mean"])

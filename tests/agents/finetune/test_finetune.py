@@ -1,0 +1,167 @@
+"""Joint fine-tuning in game-play (``gameplay train gameplay``): a few A2C updates of a tiny navigator
+improve its mean episode reward on a fixed set of episodes; the checkpoint plays as ``visitron:DIR``;
+a rerun resumes; the ask head trains in general mode."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import pytest
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+torch = pytest.importorskip("torch")
+pytest.importorskip("transformers")
+
+from agents.finetune.train import HEADS_FILE, GameplayTrainConfig, main, train  # noqa: E402
+from agents.text import load_tokenizer, minilm_path  # noqa: E402
+from agents.visitron.model import VisitronConfig, build_model  # noqa: E402
+
+pytestmark = pytest.mark.skipif(minilm_path() is None, reason="the MiniLM tokenizer package is not installed")
+
+TINY = dict(
+    hidden_size=32, num_layers=1, num_heads=2, intermediate_size=64, decoder_hidden=64, action_embed=16
+)
+GAMES = "procedural:2:7"
+
+
+@pytest.fixture(scope="module")
+def navigator(tmp_path_factory):
+    """A randomly initialised tiny navigator checkpoint."""
+    tok = load_tokenizer()
+    torch.manual_seed(0)
+    model = build_model(VisitronConfig(action_space="viewpoint", **TINY), tok)
+    return model.save_pretrained(tmp_path_factory.mktemp("nav") / "ckpt", tok)
+
+
+def _cfg(**kw) -> GameplayTrainConfig:
+    base = dict(
+        train_games=GAMES,
+        eval_games=GAMES,  # the fixed evaluation episodes: did the reward improve on them?
+        max_steps=8,
+        iters=14,
+        batch_size=8,
+        lr=3e-3,
+        imitation_weight=1.0,
+        imitation_final=0.5,
+        eval_every=14,
+        threads=1,
+        question_cost=0.05,
+    )
+    base.update(kw)
+    return GameplayTrainConfig(**base)
+
+
+def test_a2c_updates_improve_reward_and_checkpoint_plays(navigator, tmp_path):
+    out = tmp_path / "run"
+    summary = train(_cfg(), navigator, "template", "template", out, progress=False)
+    before, after = summary["evals"][0], summary["evals"][-1]
+    assert before["split"] == "before" and after["iter"] == 14
+    assert after["reward"] > before["reward"] + 0.2, (before, after)
+    assert summary["best_gp"] >= after["gp"]
+    for d in ("best", "last"):
+        assert (out / d / "model.safetensors").is_file() and (out / d / HEADS_FILE).is_file()
+    assert (out / "last" / "trainer_state.pt").is_file()
+    logs = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert sum(r["split"] == "train" for r in logs) == 14
+
+    # the fine-tuned navigator plays as --navigator visitron:DIR
+    from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
+    from gameplay.policy import make_lineup
+
+    lineup = make_lineup(f"visitron:{out}", "template", "template")  # the run folder: its best
+    assert lineup["navigator"].checkpoint_dir == out / "best"
+    runner = BatchRunner(lambda: raw_env(games=GAMES, mode="regular", max_steps=8), lineup, batch_size=2)
+    recs = runner.run([(0, 0), (1, 1)])
+    assert len(recs) == 2 and all(r is not None for r in recs)
+
+    # a rerun with more updates resumes from last/ (14 -> 16), logging only the new updates
+    summary2 = train(_cfg(iters=16), navigator, "template", "template", out, progress=False)
+    assert summary2["iters"] == 16
+    logs = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert sum(r["split"] == "train" for r in logs) == 16
+
+
+def test_ask_head_trains_in_general_mode_via_cli(navigator, tmp_path, capsys):
+    args = argparse.Namespace(
+        config=None,
+        data=None,
+        out=str(tmp_path / "ask"),
+        navigator=f"visitron:{navigator}",
+        guide="random-answer",
+        questioner="template",
+        overrides=[
+            "learn_asking=true",
+            "iters=2",
+            "batch_size=4",
+            "eval_every=2",
+            "train_games=procedural:1:7",
+        ]
+        + ["eval_games=procedural:1:7", "max_steps=6", "threads=1"],
+        show_config=False,
+    )
+    assert main(args) == 0
+    printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert printed["iters"] == 2
+    # a fine-tuning run's folder is a navigator checkpoint, so it fine-tunes further from there
+    again = argparse.Namespace(
+        **{**vars(args), "out": str(tmp_path / "again"), "navigator": str(tmp_path / "ask")}
+    )
+    assert main(again) == 0
+    saved = json.loads((tmp_path / "again" / "best" / "config.json").read_text())
+    assert saved["gameplay"]["source"] == str(tmp_path / "ask")
+    logs = [json.loads(line) for line in (tmp_path / "ask" / "log.jsonl").read_text().splitlines()]
+    train_logs = [r for r in logs if r["split"] == "train"]
+    assert len(train_logs) == 2 and all("questions" in r for r in train_logs)
+    assert main(argparse.Namespace(show_config=True)) == 0
+
+
+def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tmp_path, capsys):
+    """``--asking rl:RUN[:T]``: the ask logit of a tiny ``learn_asking`` run asks by its threshold, takes a
+    budget, and refuses any navigator but the one it was trained with."""
+    from safetensors.torch import save_file
+
+    from agents.asking.head import AskerNavigatorMismatch
+    from agents.asking.rl import RLAskerError
+    from agents.finetune.rollout import GameplayHeads
+    from gameplay.cli import main as cli
+    from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
+    from gameplay.policy import make_lineup, resolve
+
+    run = tmp_path / "rl"
+    sets = ["learn_asking=true", "iters=2", "batch_size=4", "eval_every=2", "max_steps=6", "threads=1"]
+    sets += ["train_games=procedural:1:7", "eval_games=procedural:1:7"]
+    assert cli(["train", "gameplay", "--navigator", str(navigator), "--out", str(run)] + sum((["--set", s] for s in sets), [])) == 0  # fmt: skip
+    questions = {}
+    for spec in (f"rl:{run}:0.0", f"rl:{run}:1.0", f"rl:{run}:0.0,budget=1"):
+        lineup = make_lineup(f"visitron:{run}", asking=spec)
+        env = lambda: raw_env(games="procedural:2:7", max_steps=6)  # noqa: E731
+        recs = BatchRunner(env, lineup, batch_size=2).run([(0, 0), (1, 1)])
+        questions[spec] = [r.metrics["questions"] for r in recs]
+    assert min(questions[f"rl:{run}:0.0"]) >= 1 and max(questions[f"rl:{run}:1.0"]) == 0
+    assert max(questions[f"rl:{run}:0.0"]) > 1 and max(questions[f"rl:{run}:0.0,budget=1"]) == 1
+    capsys.readouterr()
+    play = ["play", "--navigator", f"visitron:{run}", "--asking", f"rl:{run}", "--games", "procedural:1:7"]
+    assert cli(play + ["--max-steps", "4"]) == 0
+    assert "questions" in json.loads(capsys.readouterr().out)
+    # another navigator (the one it started from), or a scripted one: refused in one line
+    for nav in (f"visitron:{navigator}", "follower"):
+        with pytest.raises(AskerNavigatorMismatch, match=f"rl ask logit {run}") as err:
+            make_lineup(nav, asking=f"rl:{run}")
+        assert "\n" not in str(err.value) and str(run) in str(err.value)
+    assert cli(["play", "--navigator", f"visitron:{navigator}", "--asking", f"rl:{run}"]) == 2
+    # no heads file, or an untrained (initial) ask logit: refused
+    with pytest.raises(RLAskerError, match="no gameplay_heads"):
+        resolve("asking", f"rl:{navigator}")
+    save_file(GameplayHeads(TINY["decoder_hidden"]).state_dict(), str(tmp_path / "heads.safetensors"))
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    for f in navigator.iterdir():
+        (fresh / f.name).symlink_to(f)
+    (fresh / HEADS_FILE).symlink_to(tmp_path / "heads.safetensors")
+    with pytest.raises(RLAskerError, match="untrained"):
+        resolve("asking", f"rl:{fresh}")

@@ -1,5 +1,5 @@
 # VISITRON navigator trained inside game-play by DAgger on procedural houses alone (no data directory).
-# A few minutes on 2 CPU cores.
+# At most 8 minutes on 2 CPU cores.
 #   gameplay train dagger --config agents/configs/navigator-gameplay-procedural.yaml --out runs/nav-gameplay-proc
 action_space: viewpoint
 init: random
@@ -8,7 +8,7 @@ num_layers: 2
 num_heads: 2
 intermediate_size: 512
 decoder_hidden: 256
-max_text_tokens: 160
+max_text_tokens: 96
 max_tag_tokens: 48
 procedural_games: procedural:100:1
 real_houses: false
@@ -21,4 +21,6 @@ batch_size: 32
 beta_rounds: 30
 val_every: 20
 threads: 1
-time_limit_min: 6
+bf16: true
+lr: 0.0007
+time_limit_min: 8

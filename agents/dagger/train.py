@@ -183,8 +183,29 @@ def play_gp(runner: Any, n_games: int, seeds: int) -> dict[str, float]:
 
 
 # ----------------------------------------------------------------------------- steps of a run
+def _check(cfg: DaggerConfig) -> None:
+    """Refuse settings this trainer cannot honour, naming the field."""
+    if cfg.visited_channel:
+        raise ScenarioError(
+            "config: visited_channel is not supported by game-play imitation (its flags span answers)"
+        )
+    for name in (
+        "rounds",
+        "episodes_per_round",
+        "batch_envs",
+        "updates_per_round",
+        "batch_size",
+        "val_every",
+    ):
+        if getattr(cfg, name) < 1:
+            raise ScenarioError(f"config: {name} must be >= 1, not {getattr(cfg, name)}")
+    if not 0.0 <= cfg.real_share <= 1.0 or not 0.0 <= cfg.beta_start <= 1.0:
+        raise ScenarioError("config: real_share and beta_start must be in [0, 1]")
+
+
 def _open_run(cfg: DaggerConfig, out: Path) -> bool:
     """Create ``out`` (or check that it holds this config's run); True when resuming."""
+    _check(cfg)
     out.mkdir(parents=True, exist_ok=True)
     saved = out / "train_config.json"
     resume = (out / "last" / "trainer_state.pt").is_file()

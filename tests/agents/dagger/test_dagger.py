@@ -243,3 +243,43 @@ def test_seed_table_averages_seeds_per_episode_and_pairs_with_the_follower(tmp_p
     )  # per-seed figures are rounded
     diff = d["gp_minus_follower"]
     assert diff["diff_mean"] == pytest.approx(d["gp"]["mean"] - f["gp"]["mean"])
+
+
+@pytest.mark.parametrize(
+    "override, culprit",
+    [
+        ("bogus_key=1", "bogus_key"),
+        ("rounds=x", "rounds"),
+        ("guides=template=x", "'x'"),
+        ("guides=nosuchguide", "nosuchguide"),
+        ("visited_channel=true", "visited_channel"),
+        ("batch_size=0", "batch_size"),
+    ],
+)
+def test_train_command_bad_input_is_one_line_with_status_2(tmp_path, capsys, override, culprit):
+    from gameplay.cli import main
+
+    cfg = _small_config(tmp_path / "c.yaml", rounds=1)
+    rc = main(["train", "dagger", "--config", str(cfg), "--out", str(tmp_path / "r"), "--set", override])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and culprit in err[0]
+
+
+def test_init_navigator_of_the_wrong_kind_is_refused(tmp_path, capsys):
+    from gameplay.cli import main
+
+    cfg = _small_config(tmp_path / "c.yaml", rounds=1)
+    (tmp_path / "empty").mkdir()
+    rc = main(
+        [
+            "train",
+            "dagger",
+            "--config",
+            str(cfg),
+            "--out",
+            str(tmp_path / "r"),
+            "--set",
+            f"init_navigator={tmp_path / 'empty'}",
+        ]
+    )
+    assert rc == 2 and "empty" in capsys.readouterr().err

@@ -105,8 +105,8 @@ class DaggerNavigator:
     """The DAgger mixture policy over a learner, recording every state it visits with the oracle's label.
 
     Args:
-        learner: a :class:`~agents.visitron.policy.VisitronNavigatorPolicy` (its ``_step`` and
-            ``_commit`` give one batched decoder step and advance it past a chosen action).
+        learner: a :class:`~agents.visitron.policy.VisitronNavigatorPolicy` (its ``decide`` and
+            ``advance`` give one batched decoder step and advance it past a chosen action).
         beta: probability that a move is the oracle's (set it per round; 0 = the learner alone).
         sample: sample the learner's moves from its distribution (else argmax).
         seed: mixes the per-episode random streams.
@@ -145,7 +145,7 @@ class DaggerNavigator:
             return []
         sl = slot_ids(observations, slots)
         labels = [_label(i, infos) for i in range(len(sl))]
-        probs, step, out = self.learner._step(observations, sl)
+        probs, step, out = self.learner.decide(observations, sl)
         actions = []
         for i, s in enumerate(sl):
             rng = self._rng(s)
@@ -158,7 +158,7 @@ class DaggerNavigator:
                 a = int(np.argmax(probs[i]))
             actions.append(a)
             self._record(s, observations[i], a, labels[i], expert)
-        self.learner._commit(sl, observations, step, out, actions)
+        self.learner.advance(sl, observations, step, out, actions)
         return actions
 
     def action_probs(self, observations: Sequence[Mapping[str, Any]], infos: Any = None, slots: Any = None):

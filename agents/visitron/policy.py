@@ -121,10 +121,10 @@ class VisitronNavigatorPolicy:
         if not observations:
             return []
         sl = self._slot_ids(observations, slots)
-        probs, step, out = self._step(observations, sl)
+        probs, step, out = self.decide(observations, sl)
         rngs = [self._slot(s).rng for s in sl] if self.sample else None
         actions = _pick(probs, rngs)
-        self._commit(sl, observations, step, out, actions)
+        self.advance(sl, observations, step, out, actions)
         return actions
 
     def action_probs(
@@ -136,7 +136,7 @@ class VisitronNavigatorPolicy:
         """(B, A) probabilities over the env's navigator actions (ASK and illegal actions 0); pure."""
         if not observations:
             return np.zeros((0, 0))
-        return self._step(observations, self._slot_ids(observations, slots))[0]
+        return self.decide(observations, self._slot_ids(observations, slots))[0]
 
     def attended(
         self,
@@ -146,7 +146,7 @@ class VisitronNavigatorPolicy:
     ) -> tuple[torch.Tensor, np.ndarray]:
         """The attended decoder state (B, D) of the step ``act`` would take next, and the action
         probabilities (B, A); pure (what a question-asking head reads)."""
-        probs, _, out = self._step(list(observations), self._slot_ids(observations, slots))
+        probs, _, out = self.decide(list(observations), self._slot_ids(observations, slots))
         return out.attended.detach().float(), probs
 
     def peek(
@@ -170,7 +170,7 @@ class VisitronNavigatorPolicy:
 
     _slot_ids = staticmethod(slot_ids)
 
-    def _commit(
+    def advance(
         self,
         sl: list[int],
         observations: Sequence[Mapping[str, Any]],
@@ -238,7 +238,10 @@ class VisitronNavigatorPolicy:
                 st.h, st.c, st.prev = init.h[j].float(), init.c[j].float(), init.prev[j]
 
     @torch.no_grad()
-    def _step(self, observations: Sequence[Mapping[str, Any]], sl: list[int]):
+    def decide(self, observations: Sequence[Mapping[str, Any]], sl: list[int]):
+        """One batched decoder step for slots ``sl``, without advancing them: ``(probs (B, A), step,
+        out)``; :meth:`advance` then moves the slots past the actions actually taken (the learner's, or
+        another's, as the DAgger mixture does)."""
         self.model.eval()
         for o in observations:
             self._check(o)
@@ -348,7 +351,7 @@ class VisitronEnsemble:
             m.reset(seeds, slots)
 
     def _steps(self, observations: Sequence[Mapping[str, Any]], sl: list[int]) -> tuple[np.ndarray, list]:
-        outs = [m._step(observations, sl) for m in self.members]
+        outs = [m.decide(observations, sl) for m in self.members]
         probs = np.mean([o[0] for o in outs], axis=0)  # (B, A)
         return probs / probs.sum(axis=1, keepdims=True), outs
 
@@ -364,7 +367,7 @@ class VisitronEnsemble:
         probs, outs = self._steps(observations, sl)
         actions = _pick(probs, [self._rng(s) for s in sl] if self.sample else None)
         for m, (_, step, out) in zip(self.members, outs):
-            m._commit(sl, observations, step, out, actions)
+            m.advance(sl, observations, step, out, actions)
         return actions
 
     def action_probs(

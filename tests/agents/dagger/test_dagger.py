@@ -122,14 +122,14 @@ def test_replayed_pieces_give_the_probabilities_play_computed(tok, games):
     model = _model(tok, seed=5)
     learner = VisitronNavigatorPolicy(model=model, tokenizer=tok)
     seen: list[np.ndarray] = []
-    step = learner._step
+    step = learner.decide
 
     def spy(observations, sl):
         probs, st, out = step(observations, sl)
         seen.extend(probs)
         return probs, st, out
 
-    learner._step = spy
+    learner.decide = spy
     nav = DaggerNavigator(learner, beta=0.5, sample=True, seed=1)
     runner = BatchRunner(
         lambda: raw_env(games=games, mode="general", max_steps=10), _lineup(nav), batch_size=1

@@ -191,8 +191,8 @@ def test_ensemble_averages_members_and_plays(tok, tmp_path):
         np.testing.assert_allclose(ens.action_probs([obs]), want, atol=1e-6)
         act = ens.act([obs])
         for m in singles:  # advance the singles past the ensemble's action
-            probs, step, out = m._step([obs], [0])
-            m._commit([0], [obs], step, out, act)
+            probs, step, out = m.decide([obs], [0])
+            m.advance([0], [obs], step, out, act)
         raw.step(act[0])
         if raw.game.done:
             break

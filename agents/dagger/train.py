@@ -471,7 +471,12 @@ def main(args: argparse.Namespace) -> int:
         from agents.visitron.eval import default_data_dir
 
         found = default_data_dir(None)
-        data = str(found) if found is not None and Path(found).is_dir() else None
+        if not (found / "matterport").is_dir():
+            raise ScenarioError(
+                f"real_houses: true needs the data directory (--data DIR; not found at {found}), "
+                "or set real_houses: false (procedural houses only)"
+            )
+        data = str(found)
     summary = train(cfg, Path(data) if data else None, Path(args.out))
     print(json.dumps(summary))
     return 0

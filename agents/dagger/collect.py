@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.visitron.policy import pick_actions
 from gameplay.policy import reset_pairs, slot_ids
 
 __all__ = ["Segment", "Move", "Piece", "Trajectory", "DaggerNavigator", "Replay"]
@@ -150,12 +151,7 @@ class DaggerNavigator:
         for i, s in enumerate(sl):
             rng = self._rng(s)
             expert = rng.random() < self.beta
-            if expert:
-                a = labels[i]
-            elif self.sample:
-                a = int(rng.choice(len(probs[i]), p=probs[i] / probs[i].sum()))
-            else:
-                a = int(np.argmax(probs[i]))
+            a = labels[i] if expert else pick_actions(probs[i : i + 1], [rng] if self.sample else None)[0]
             actions.append(a)
             self._record(s, observations[i], a, labels[i], expert)
         self.learner.advance(sl, observations, step, out, actions)

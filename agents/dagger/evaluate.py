@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sqlite3
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -80,19 +79,20 @@ def write_spec(
 
 def _rows(results_dir: Path) -> dict[str, dict[tuple, dict[str, float]]]:
     """lineup -> (scenario, game, seed) -> metrics, from the tournament's SQLite store."""
-    conn = sqlite3.connect(Path(results_dir) / "results.sqlite")
-    cols = ", ".join(METRICS)
+    from gameplay.tournament.store import KEY_COLUMNS, ResultStore
+
+    with ResultStore.read(results_dir) as store:
+        rows = store.rows(KEY_COLUMNS + METRICS)
     out: dict[str, dict[tuple, dict[str, float]]] = {}
-    for lineup, scen, game, seed, *vals in conn.execute(
-        f"SELECT lineup, scenario, game_id, seed, {cols} FROM episodes"
-    ):
-        out.setdefault(lineup, {})[(scen, game, seed)] = dict(zip(METRICS, map(float, vals)))
+    for r in rows:
+        key = (r["scenario"], r["game_id"], r["seed"])
+        out.setdefault(r["lineup"], {})[key] = {m: float(r[m]) for m in METRICS}
     return out
 
 
 def _group_means(rows: dict, lineups: Sequence[str], metric: str) -> dict[tuple, float]:
     """Per episode, the mean of ``metric`` over ``lineups`` (the training seeds)."""
-    keys = set.intersection(*(set(rows[lu]) for lu in lineups))
+    keys = sorted(set.intersection(*(set(rows[lu]) for lu in lineups)))  # fixed order: reproducible CIs
     return {k: float(np.mean([rows[lu][k][metric] for lu in lineups])) for k in keys}
 
 
@@ -130,7 +130,7 @@ def ndh_table(groups: dict[str, Sequence[str]], reference: str) -> list[dict[str
     per = {g: [_per_instance(Path(f)) for f in files] for g, files in groups.items()}
 
     def means(g: str, m: str) -> dict[tuple, float]:
-        keys = set.intersection(*(set(d) for d in per[g]))
+        keys = sorted(set.intersection(*(set(d) for d in per[g])))
         return {(k,): float(np.mean([d[k][m] for d in per[g]])) for k in keys}
 
     table = []

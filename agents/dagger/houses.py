@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from scenarios.errors import ScenarioError
-from scenarios.sets import house_splits, split_by_house
+from scenarios.sets import house_splits
 
 __all__ = ["HouseSplit", "house_split", "train_houses", "cvdn_spec"]
 
@@ -34,13 +34,11 @@ def train_houses(data_dir: Path) -> list[str]:
 
 def house_split(data_dir: Path, ndh: str, test_fraction: float, val_fraction: float, seed: int) -> HouseSplit:
     """The split of the ``train`` houses with CVDN games (NDH houses split as the navigator trainer)."""
-    from scenarios.datasets import read_ndh
+    from agents.visitron.train import split_ndh
     from scenarios.scene import load_cvdn_tables
 
     allowed = set(train_houses(data_dir))
-    insts = read_ndh(Path(data_dir) / ndh)
-    rest, test = split_by_house(insts, test_fraction, seed)
-    _, val = split_by_house(rest, val_fraction, seed + 1) if val_fraction > 0 else (rest, [])
+    _, val, test = split_ndh(Path(data_dir) / ndh, test_fraction, val_fraction, seed)
     test_s, val_s = {i.scan for i in test} & allowed, {i.scan for i in val} & allowed
     with_games = set(load_cvdn_tables(data_dir)[2])
     train_s = sorted((allowed & with_games) - test_s - val_s)

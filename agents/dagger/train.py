@@ -42,6 +42,7 @@ from agents.dagger.collect import DaggerNavigator, Replay
 from agents.dagger.houses import HouseSplit, cvdn_spec, house_split
 from agents.dagger.mix import mixed
 from agents.visitron.model import VisitronConfig, VisitronNavigator, build_model
+from agents.visitron.train import _save
 from scenarios.errors import ScenarioError
 
 __all__ = ["DaggerConfig", "train", "main", "beta_at", "play_gp", "Games"]
@@ -321,12 +322,6 @@ def _update(
         opt.step()
         losses.append(float(loss.detach()))
     return float(np.mean(losses))
-
-
-def _save(model: VisitronNavigator, tok: Any, path: Path, extra: dict, trainer: dict | None = None) -> None:
-    from agents.visitron.train import _save as save_checkpoint
-
-    save_checkpoint(model, tok, path, extra, trainer)
 
 
 @dataclass

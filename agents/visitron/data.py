@@ -452,10 +452,18 @@ def _teacher_walk(
     return obs_l, act_l, enc_item, flags
 
 
-def _padded_steps(
-    per_obs: list[list[dict]], per_act: list[list[int]], flags: list[np.ndarray], cfg: VisitronConfig
+def padded_steps(
+    per_obs: Sequence[Sequence[Mapping[str, Any]]],
+    per_act: Sequence[Sequence[int]],
+    flags: list[np.ndarray],
+    cfg: VisitronConfig,
+    per_target: Sequence[Sequence[int]] | None = None,
 ) -> tuple[StepBatch, torch.Tensor, torch.Tensor]:
-    """The walks' steps padded to the longest: (steps (B, T, ...), previous-action inputs, targets (B, T))."""
+    """The walks' steps padded to the longest: (steps (B, T, ...), previous-action inputs, targets (B, T)).
+
+    ``per_act`` are the actions taken (they give the next step's previous-action input); the targets
+    are ``per_target`` (default: the actions taken, as in teacher forcing), -100 on padding."""
+    per_target = per_act if per_target is None else per_target
     space = cfg.action_space
     b = len(per_act)
     n_t = max(len(a) for a in per_act)
@@ -476,12 +484,12 @@ def _padded_steps(
     else:
         prev = np.full((b, n_t), 6, dtype=np.int64)
     j = 0
-    for bi, acts in enumerate(per_act):
+    for bi, (acts, tgts) in enumerate(zip(per_act, per_target)):
         n = len(acts)
         sl = slice(j, j + n)
         pano[bi, :n], cand[bi, :n] = fs.pano[sl], fs.cand[sl]
         mask[bi, :n], bits[bi, :n] = fs.mask[sl], fs.bits[sl]
-        targets[bi, :n] = acts
+        targets[bi, :n] = tgts
         for t in range(1, n):
             a = acts[t - 1]
             if space == "viewpoint":
@@ -516,6 +524,6 @@ def teacher_batch(
         per_act.append(act_l)
         enc_items.append(enc_item)
         flags += ex_flags
-    steps, prev, targets = _padded_steps(per_obs, per_act, flags, cfg)
+    steps, prev, targets = padded_steps(per_obs, per_act, flags, cfg)
     batch = {"encoder": encoder_batch(tokenizer, cfg, enc_items), "steps": steps, "prev": prev}
     return batch, targets

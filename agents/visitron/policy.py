@@ -33,14 +33,20 @@ from agents.visitron.features import (
 from agents.visitron.model import DecoderState, VisitronNavigator
 from gameplay.policy import reset_pairs, slot_ids
 
-__all__ = ["VisitronNavigatorPolicy", "VisitronEnsemble", "visitron_navigator", "split_checkpoints"]
+__all__ = [
+    "VisitronNavigatorPolicy",
+    "VisitronEnsemble",
+    "visitron_navigator",
+    "split_checkpoints",
+    "pick_actions",
+]
 
 
 def _as_bool(v: bool | str) -> bool:
     return v.strip().lower() in ("1", "true", "yes", "on") if isinstance(v, str) else bool(v)
 
 
-def _pick(probs: np.ndarray, rngs: Sequence[np.random.Generator] | None) -> list[int]:
+def pick_actions(probs: np.ndarray, rngs: Sequence[np.random.Generator] | None) -> list[int]:
     """One action per row of (B, A) ``probs``: the argmax, or a sample from each row's generator."""
     if rngs is None:
         return [int(np.argmax(p)) for p in probs]
@@ -123,7 +129,7 @@ class VisitronNavigatorPolicy:
         sl = self._slot_ids(observations, slots)
         probs, step, out = self.decide(observations, sl)
         rngs = [self._slot(s).rng for s in sl] if self.sample else None
-        actions = _pick(probs, rngs)
+        actions = pick_actions(probs, rngs)
         self.advance(sl, observations, step, out, actions)
         return actions
 
@@ -365,7 +371,7 @@ class VisitronEnsemble:
             return []
         sl = slot_ids(observations, slots)
         probs, outs = self._steps(observations, sl)
-        actions = _pick(probs, [self._rng(s) for s in sl] if self.sample else None)
+        actions = pick_actions(probs, [self._rng(s) for s in sl] if self.sample else None)
         for m, (_, step, out) in zip(self.members, outs):
             m.advance(sl, observations, step, out, actions)
         return actions

@@ -13,7 +13,9 @@ With no arguments it gives a ready game in general game-play mode on procedural 
 Observations are ``Dict`` spaces: a numeric ``"observation"`` (the navigator's and questioner's 36
 per-view features; the guide's look-ahead steps as numbers) beside ``Text`` keys. Only the navigator,
 the one discrete actor, gets ``obs["action_mask"]``, and ``obs["action_space"]`` says which action
-space it is in (``"viewpoint"`` or ``"turn"``). At the end ``infos[agent]["record"]`` holds the
+space it is in (``"viewpoint"`` or ``"turn"``). The navigator's ``infos`` carry privileged facts for
+oracles and teachers: ``oracle_action`` (the next step of the shortest path), ``distance_to_goal`` (metres
+along the graph to the closest goal viewpoint) and ``position`` (the node index). At the end ``infos[agent]["record"]`` holds the
 :class:`~gameplay.record.EpisodeRecord`.
 
 The arrays in observations are shared and read-only (memoised per decision point, the same objects at
@@ -261,7 +263,11 @@ class raw_env(AECEnv):
     def _update_info(self) -> None:
         st = self.game
         if st.current == "navigator":
-            self.infos["navigator"] = {"oracle_action": st.oracle_action()}
+            self.infos["navigator"] = {
+                "oracle_action": st.oracle_action(),
+                "distance_to_goal": float(st.goal_dist[st.pos]),
+                "position": int(st.pos),
+            }
 
     # ------------------------------------------------------------------ observations
     def observe(self, agent: str) -> dict:

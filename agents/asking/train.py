@@ -34,7 +34,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.asking.head import AskerHead, attended_states, navigator_fingerprint, save_asker
+from agents.asking.head import AskerHead, navigator_fingerprint, save_asker
+from agents.asking.labels import LabelledSteps, TeacherRules, counterfactual_rollouts, rule_rollouts
 from agents.checkpoints import resolve_checkpoint
 from agents.config import config_to_dict, describe_config, load_config
 from scenarios.errors import ScenarioError
@@ -45,7 +46,6 @@ __all__ = [
     "LabelledSteps",
     "visible_dialog",
     "replay_human",
-    "oracle_rollouts",
     "train",
     "main",
     "load_navigator",
@@ -72,10 +72,35 @@ class AskerTrainConfig:
     "SEED of procedural:N:SEED for the oracle labels"
     oracle_ndh_train: bool = True
     "also play the NDH training games (real training houses) for oracle-rule labels"
+    oracle_cvdn_train: bool = False
+    "also play the CVDN games of the navigator's training houses (the train-split houses outside its NDH \
+validation and test houses, as gameplay train dagger splits them); then the CVDN games of its validation \
+houses join the validation rollouts"
     oracle_drivers: str = "oracle,random:0.25,every:4"
-    "asking policies that drive the dialog during the oracle-label rollouts (each plays every game)"
+    "asking policies that drive the dialog during the teacher-rule rollouts (each plays every game); \
+'teacher' = the rules themselves"
     oracle_weight: float = 1.0
-    "share of the loss for the oracle-rule labels"
+    "share of the loss for the teacher-rule labels"
+    rule_wrong: bool = True
+    "teacher rule: ask when the navigator's argmax move differs from the oracle's"
+    rule_regress_k: int = 0
+    "teacher rule: ask when it is farther from the goal than k navigation steps ago (0 = off)"
+    rule_revisit: bool = False
+    "teacher rule: ask when it stands on a node it stood on at an earlier step"
+    rule_entropy: float = 0.0
+    "teacher rule: ask when the entropy of its move distribution is above this, in nats (0 = off)"
+    counterfactual_states: int = 0
+    "sampled states per driver and game set whose label is the value of asking there (0 = none)"
+    counterfactual_drivers: str = "never,every:4"
+    "asking policies that lead to the sampled states"
+    counterfactual_after: str = "never"
+    "asking policy after the fork (never: the value of this one question)"
+    counterfactual_margin: float = 0.5
+    "label 1 when asking gains more than this many metres of GP"
+    counterfactual_fork_max: int = 20
+    "fork steps are drawn uniformly from 0 .. this - 1"
+    counterfactual_weight: float = 1.0
+    "share of the loss for the counterfactual labels"
     max_steps: int = 40
     "navigation steps per rollout episode (general game-play)"
     max_turns: int = 20
@@ -98,26 +123,6 @@ class AskerTrainConfig:
     "seed of the head init, the batches and the rollouts"
     threads: int = 0
     "torch threads (0 = torch's default)"
-
-
-@dataclass
-class LabelledSteps:
-    """Decision steps: the frozen navigator's attended state (N, D) and the ask label (N,)."""
-
-    x: torch.Tensor
-    y: torch.Tensor
-    game: list[str]
-
-    @staticmethod
-    def empty(dim: int) -> LabelledSteps:
-        return LabelledSteps(torch.zeros((0, dim)), torch.zeros(0), [])
-
-    def __len__(self) -> int:
-        return len(self.y)
-
-    @property
-    def positives(self) -> int:
-        return int(self.y.sum())
 
 
 # ----------------------------------------------------------------------------- human labels
@@ -195,79 +200,6 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
     if not xs:
         return LabelledSteps.empty(cfg.decoder_hidden)
     return LabelledSteps(torch.stack(xs), torch.tensor(ys, dtype=torch.float32), gids)
-
-
-# ----------------------------------------------------------------------------- oracle labels
-class _OracleLabelRecorder:
-    """An asking policy that records, at each step where the navigator may ask, its attended decoder
-    state and the oracle-rule label (its next move differs from the shortest path's), then lets
-    ``driver`` decide whether to ask."""
-
-    def __init__(self, driver: Any):
-        self.driver = driver
-        self.x: list[torch.Tensor] = []
-        self.y: list[int] = []
-
-    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
-        self.driver.reset(seeds, slots)
-
-    def should_ask(self, observations, infos, slots, navigator) -> list[bool]:  # noqa: ANN001
-        att, probs = attended_states(navigator, observations, slots)
-        intended = probs.argmax(axis=1)
-        for i, info in enumerate(infos):
-            self.x.append(att[i])
-            self.y.append(int(int(intended[i]) != int(info["oracle_action"])))
-        return list(self.driver.should_ask(observations, infos, slots, navigator))
-
-
-@torch.no_grad()
-def oracle_rollouts(
-    navigator: Any,
-    games: Any,
-    drivers: Sequence[str],
-    seed: int = 0,
-    max_steps: int = 40,
-    max_turns: int = 20,
-    batch_size: int = 16,
-    features: Any = None,
-) -> LabelledSteps:
-    """Oracle-rule labels from general game-play of ``navigator`` (a VisitronNavigatorPolicy) on every game
-    of the :class:`~scenarios.sets.GameSet` ``games``, once per driver, with the template questioner and guide."""
-    from agents.asking.policies import AskingNavigator
-    from agents.scripted.guide import TemplateGuide
-    from agents.scripted.questioner import TemplateQuestioner
-    from gameplay.env import raw_env
-    from gameplay.play import BatchRunner
-    from gameplay.policy import resolve
-
-    dim = int(navigator.model.config.decoder_hidden)
-    out = LabelledSteps.empty(dim)
-    xs, ys, gids = [out.x], [out.y], []
-    for d, spec in enumerate(drivers):
-        rec = _OracleLabelRecorder(resolve("asking", spec))
-        lineup = {
-            "navigator": AskingNavigator(navigator, rec),
-            "questioner": TemplateQuestioner(),
-            "guide": TemplateGuide(),
-        }
-        episodes = [(g, (seed + 7919 * d) * 1_000_003 + g) for g in range(len(games))]
-
-        def make_env() -> Any:
-            return raw_env(
-                games=games,
-                features=features,
-                mode="general",
-                action_space="viewpoint",
-                max_steps=max_steps,
-                max_turns=max_turns,
-            )
-
-        BatchRunner(make_env, lineup, batch_size=max(1, min(batch_size, len(episodes)))).run(episodes)
-        if rec.x:
-            xs.append(torch.stack(rec.x))
-            ys.append(torch.tensor(rec.y, dtype=torch.float32))
-            gids += [f"{games.spec}/{spec}"] * len(rec.y)
-    return LabelledSteps(torch.cat(xs), torch.cat(ys), gids)
 
 
 # ----------------------------------------------------------------------------- training
@@ -355,15 +287,52 @@ def _splits(cfg: AskerTrainConfig, nav_info: Mapping[str, Any], data_dir: Path):
     return path, tr, va, te
 
 
+def _rollout_sets(
+    cfg: AskerTrainConfig, nav_info: Mapping[str, Any], data_dir: Path, sim: Any, train_g: list, val_g: list
+) -> tuple[list[tuple[Any, Any]], list[tuple[Any, Any]]]:
+    """(training, validation) rollouts as (game set, features or None): procedural houses, the NDH games
+    of the navigator's training houses, the CVDN games of its training houses; NDH (and CVDN) validation."""
+    from agents.dagger.houses import cvdn_spec, house_split
+    from scenarios.sets import GameSet, load_game_set
+
+    def ndh(name: str, games: list) -> tuple[Any, Any]:
+        return GameSet(name, {g.scan: sim.scenes[g.scan] for g in games}, games), sim.features
+
+    train, val = [], [ndh("ndh-val", val_g)]
+    if cfg.oracle_procedural_houses > 0:
+        spec = f"procedural:{cfg.oracle_procedural_houses}:{cfg.oracle_procedural_seed}"
+        train.append((load_game_set(spec), None))
+    if cfg.oracle_ndh_train:
+        train.append(ndh("ndh-train", train_g))
+    if cfg.oracle_cvdn_train:
+        tc = nav_info.get("train_config") or {}
+        split = house_split(
+            data_dir,
+            cfg.ndh or tc.get("ndh") or "ndh/val_seen.json",
+            float(tc.get("test_fraction", 0.33)),
+            float(tc.get("val_fraction", 0.15)),
+            int(tc.get("split_seed", 0)),
+        )
+        train.append((load_game_set(cvdn_spec(split.train), str(data_dir)), None))
+        if split.val:
+            val.append((load_game_set(cvdn_spec(split.val), str(data_dir)), None))
+    return train, val
+
+
+def teacher_rules(cfg: AskerTrainConfig) -> TeacherRules:
+    """The switchable teacher rules of the config."""
+    return TeacherRules(cfg.rule_wrong, cfg.rule_regress_k, cfg.rule_revisit, cfg.rule_entropy)
+
+
 def _extract(
     cfg: AskerTrainConfig, model: Any, tokenizer: Any, feats: Any, nav_info: Mapping[str, Any], data_dir: Path
 ) -> dict[str, LabelledSteps]:
-    """The labelled steps of every source: human labels (train, val) and oracle-rule rollouts (train, val)."""
+    """The labelled steps of every source, for training and validation: human labels, teacher-rule
+    labels ("oracle") and counterfactual labels, all three on the navigator's own states."""
     from agents.visitron.data import Simulator
     from agents.visitron.eval import load_scenes
     from agents.visitron.policy import VisitronNavigatorPolicy
     from scenarios.datasets import reconstruct_games
-    from scenarios.sets import GameSet, load_game_set
 
     ndh_path, tr, va, _ = _splits(cfg, nav_info, data_dir)
     train_g, val_g = reconstruct_games(tr, path=ndh_path), reconstruct_games(va, path=ndh_path)
@@ -375,24 +344,27 @@ def _extract(
         "human_val": replay_human(model, tokenizer, sim, val_g),
     }
     policy = VisitronNavigatorPolicy(model=model, tokenizer=tokenizer)
+    train_sets, val_sets = _rollout_sets(cfg, nav_info, data_dir, sim, train_g, val_g)
+    roll = dict(seed=cfg.seed, max_steps=cfg.max_steps, max_turns=cfg.max_turns, batch_size=cfg.rollout_batch)
     drivers = [d.strip() for d in cfg.oracle_drivers.split(",") if d.strip()]
-    roll = dict(
-        drivers=drivers,
-        seed=cfg.seed,
-        max_steps=cfg.max_steps,
-        max_turns=cfg.max_turns,
-        batch_size=cfg.rollout_batch,
+    for key, sets in (("oracle", train_sets), ("oracle_val", val_sets)):
+        on = cfg.oracle_weight > 0 or key == "oracle_val"
+        rules = teacher_rules(cfg)
+        parts = [rule_rollouts(policy, gs, drivers, rules, features=f, **roll)[0] for gs, f in sets if on]
+        steps[key] = LabelledSteps.cat(parts, dim)
+    cf_drivers = [d.strip() for d in cfg.counterfactual_drivers.split(",") if d.strip()]
+    cf = dict(
+        states_per_driver=cfg.counterfactual_states,
+        after=cfg.counterfactual_after,
+        margin=cfg.counterfactual_margin,
+        fork_max=cfg.counterfactual_fork_max,
     )
-    parts = []
-    if cfg.oracle_procedural_houses > 0 and cfg.oracle_weight > 0:
-        gs = load_game_set(f"procedural:{cfg.oracle_procedural_houses}:{cfg.oracle_procedural_seed}")
-        parts.append(oracle_rollouts(policy, gs, **roll))
-    if cfg.oracle_ndh_train and cfg.oracle_weight > 0:
-        gs = GameSet("ndh-train", {g.scan: scenes[g.scan] for g in train_g}, train_g)
-        parts.append(oracle_rollouts(policy, gs, features=sim.features, **roll))
-    steps["oracle"] = _cat(parts, dim)
-    gs = GameSet("ndh-val", {g.scan: scenes[g.scan] for g in val_g}, val_g)
-    steps["oracle_val"] = oracle_rollouts(policy, gs, features=sim.features, **roll)
+    for key, sets in (("counterfactual", train_sets), ("counterfactual_val", val_sets)):
+        on = cfg.counterfactual_states > 0 and cfg.counterfactual_weight > 0
+        parts = [
+            counterfactual_rollouts(policy, gs, cf_drivers, **cf, features=f, **roll) for gs, f in sets if on
+        ]
+        steps[key] = LabelledSteps.cat(parts, dim)
     return steps
 
 
@@ -401,15 +373,18 @@ def _cached_steps(
 ) -> dict[str, LabelledSteps]:
     """``extract()``, cached in ``OUT/steps.pt`` under the navigator's fingerprint and the data fields."""
     cfg_dict = config_to_dict(cfg)
-    data_keys = [k for k in cfg_dict if k.startswith(("oracle_", "ndh", "max_", "seed", "human"))]
+    prefixes = ("oracle_", "rule_", "counterfactual_", "ndh", "max_", "seed", "human")
+    data_keys = [k for k in cfg_dict if k.startswith(prefixes) and not k.endswith("_weight")]
     cache_key = {"navigator_fingerprint": fingerprint, **{k: cfg_dict[k] for k in data_keys}}
+    needed = [cfg.oracle_weight > 0, cfg.counterfactual_weight > 0]  # the weights only gate rollouts
     cache = out / "steps.pt"
     if cache.is_file():
         saved = torch.load(cache, weights_only=False)
-        if saved.get("key") == cache_key:
+        have = saved.get("rollouts_on", [True, True])
+        if saved.get("key") == cache_key and all(h or not n for h, n in zip(have, needed)):
             return saved["steps"]
     steps = extract()
-    torch.save({"key": cache_key, "steps": steps}, cache)
+    torch.save({"key": cache_key, "rollouts_on": needed, "steps": steps}, cache)
     return steps
 
 
@@ -476,15 +451,30 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
     steps = _cached_steps(
         cfg, out, fingerprint, lambda: _extract(cfg, model, tokenizer, feats, nav_info, data_dir)
     )
-    counts = {k: {"steps": len(v), "positives": v.positives} for k, v in steps.items()}
+    counts = {k: _count(v) for k, v in steps.items()}
     if not quiet:
         print(f"asker training on {nav_dir}: {counts} ({time.time() - t0:.0f} s to extract)", file=sys.stderr)
     human_share = cfg.human_weight if cfg.human else 0.0
-    train_xyw = _weighted(cfg, [(steps["human"], human_share), (steps["oracle"], cfg.oracle_weight)])
+    cf_share = cfg.counterfactual_weight if cfg.counterfactual_states > 0 else 0.0
+    train_xyw = _weighted(
+        cfg,
+        [
+            (steps["human"], human_share),
+            (steps["oracle"], cfg.oracle_weight),
+            (steps.get("counterfactual", LabelledSteps.empty(0)), cf_share),
+        ],
+    )
     if train_xyw is None:
-        raise ScenarioError("no labelled steps: enable human labels or oracle rollouts")
+        raise ScenarioError("no labelled steps: enable human labels, teacher-rule or counterfactual rollouts")
     x, y, w = train_xyw
-    val_xyw = _weighted(cfg, [(steps["human_val"], human_share), (steps["oracle_val"], cfg.oracle_weight)])
+    val_xyw = _weighted(
+        cfg,
+        [
+            (steps["human_val"], human_share),
+            (steps["oracle_val"], cfg.oracle_weight),
+            (steps.get("counterfactual_val", LabelledSteps.empty(0)), cf_share),
+        ],
+    )
     head, history = _fit(cfg, train_xyw, val_xyw or (x[:0], y[:0], w[:0]))
     best_epoch = min(history, key=lambda r: r["val_loss"])["epoch"] if history else 0
     metrics = {k: head_metrics(head, v, cfg.threshold) for k, v in steps.items()}
@@ -514,18 +504,19 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
         "last_train_loss": history[-1]["train_loss"] if history else None,
         "val_human": metrics.get("human_val", {}),
         "val_oracle": metrics.get("oracle_val", {}),
+        "val_counterfactual": metrics.get("counterfactual_val", {}),
         "seconds": round(time.time() - t0, 1),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 
-def _cat(parts: Sequence[LabelledSteps], dim: int) -> LabelledSteps:
-    if not parts:
-        return LabelledSteps.empty(dim)
-    return LabelledSteps(
-        torch.cat([p.x for p in parts]), torch.cat([p.y for p in parts]), [g for p in parts for g in p.game]
-    )
+def _count(steps: LabelledSteps) -> dict[str, Any]:
+    """Steps and positives of one source (and the mean value of asking, for counterfactual labels)."""
+    out: dict[str, Any] = {"steps": len(steps), "positives": steps.positives}
+    if steps.value is not None and len(steps):
+        out["mean_value_m"] = round(float(steps.value.mean()), 3)
+    return out
 
 
 def main(args: argparse.Namespace) -> int:

@@ -5,6 +5,8 @@
 #   gameplay train gameplay --config agents/configs/gameplay-tiny.yaml \
 #       --navigator runs/table/vp-r2r/best --guide template --out runs/gameplay-tiny
 # Set learn_asking: true (general mode) to train the ask head jointly; sweep question_cost.
+# The reward and algorithm fields below are at their defaults (the env's own reward, A2C), which is
+# the configuration of agents/RESULTS-gameplay.md; gameplay-ppo-tiny.yaml is the PPO recipe.
 train_games: procedural:40:11
 eval_games: procedural:16:12
 eval_seeds: 1
@@ -12,7 +14,13 @@ mode: regular
 ask_every: 4
 max_steps: 20
 question_cost: 0.1
+progress_weight: 1.0
+success_reward: 3.0
+no_stop_penalty: 0.0
 learn_asking: false
+algorithm: a2c
+train_guide: false
+train_questioner: false
 iters: 80
 batch_size: 16
 lr: 0.0001

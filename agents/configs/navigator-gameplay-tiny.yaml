@@ -27,7 +27,8 @@ beta_start: 1.0
 beta_rounds: 40
 replay_pieces: 40000
 lr: 0.0007
+lr_final: 0.1
 val_every: 20
 threads: 1
 bf16: true
-time_limit_min: 18
+time_limit_min: 19

@@ -102,6 +102,9 @@ class DaggerConfig(VisitronConfig):
     "moves of a dialog state replayed per training example"
     lr: float = 5e-4
     "AdamW learning rate"
+    lr_final: float = 1.0
+    "learning rate at the end of the run, as a fraction of lr: it decays linearly with the run's progress \
+(the larger of rounds done / rounds and minutes spent / time_limit_min); 1 = constant"
     weight_decay: float = 0.01
     "AdamW weight decay"
     grad_clip: float = 5.0
@@ -122,6 +125,11 @@ class DaggerConfig(VisitronConfig):
 
 #: Fields a resumed run may change (how long and how it runs).
 _RESUMABLE = {"rounds", "time_limit_min", "val_every", "threads"}
+
+
+def lr_at(progress: float, cfg: DaggerConfig) -> float:
+    """The learning rate at ``progress`` in [0, 1] of the run: linear from ``lr`` to ``lr * lr_final``."""
+    return cfg.lr * (1.0 - min(1.0, max(0.0, progress)) * (1.0 - cfg.lr_final))
 
 
 def beta_at(rnd: int, cfg: DaggerConfig) -> float:
@@ -337,7 +345,20 @@ class _Run:
     trainer: dict
     replay: Replay
     t_start: float
+    before_s: float = 0.0  # seconds spent before a resume
     timing: dict = dataclasses.field(default_factory=lambda: {"collect": 0.0, "train": 0.0})
+
+    def progress(self, rnd: int) -> float:
+        """How far the run is, in [0, 1]: the larger of its share of rounds and of its time limit
+        (minutes spent before a resume count)."""
+        by_rounds = rnd / max(1, self.cfg.rounds)
+        if self.cfg.time_limit_min <= 0:
+            return by_rounds
+        return max(by_rounds, self.spent() / (60 * self.cfg.time_limit_min))
+
+    def spent(self) -> float:
+        """Seconds of training so far, those before a resume included."""
+        return self.before_s + time.time() - self.t_start
 
     @property
     def rollout_share(self) -> float:
@@ -353,10 +374,11 @@ class _Run:
             "round": tr["round"],
             "loss": round(loss, 4),
             "beta": round(beta, 3),
+            "lr": self.opt.param_groups[0]["lr"],
             "replay_pieces": len(self.replay),
             "replay_moves": self.replay.moves(),
             "rollout_share": round(self.rollout_share, 3),
-            "elapsed_s": round(time.time() - self.t_start, 1),
+            "elapsed_s": round(self.spent(), 1),
             **{f"val_{k}": round(v, 4) for k, v in val.items()},
         }
         tr["history"].append(row)
@@ -373,6 +395,7 @@ class _Run:
             tr["best_gp"] = val["gp"]
             _save(self.model, self.tok, self.out / "best", extra)
         tr["optimizer"] = self.opt.state_dict()
+        tr["elapsed_s"] = self.spent()
         _save(self.model, self.tok, self.out / "last", extra, tr)
         return improved
 
@@ -384,7 +407,7 @@ class _Run:
             "best": str(self.out / "best"),
             "last": str(self.out / "last"),
             "rollout_share": round(self.rollout_share, 3),
-            "seconds": round(time.time() - self.t_start, 1),
+            "seconds": round(self.spent(), 1),
             "first_losses": tr["losses"][:5],
             "last_losses": tr["losses"][-5:],
         }
@@ -402,7 +425,8 @@ def _start(cfg: DaggerConfig, out: Path) -> _Run:
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resume:
         opt.load_state_dict(trainer["optimizer"])
-    return _Run(cfg, out, model, tok, opt, trainer, Replay(cfg.replay_pieces), t_start)
+    replay = Replay(cfg.replay_pieces)
+    return _Run(cfg, out, model, tok, opt, trainer, replay, t_start, trainer.get("elapsed_s", 0.0))
 
 
 def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = False) -> dict:
@@ -431,13 +455,15 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
         t0 = time.time()
         run.replay.extend(_collect(runners, games, dagger, cfg, rnd))  # 1. collect, 2. aggregate
         t1 = time.time()
+        for group in run.opt.param_groups:
+            group["lr"] = lr_at(run.progress(rnd), cfg)
         loss = _update(run.model, run.opt, run.replay, run.tok, cfg, rnd)  # 3. train
         run.timing["collect"] += t1 - t0
         run.timing["train"] += time.time() - t1
         run.trainer["losses"].append(round(loss, 4))
         run.trainer["round"] = rnd + 1
         bar.set_postfix(loss=f"{loss:.3f}", beta=f"{dagger.beta:.2f}", rollout=f"{run.rollout_share:.0%}")
-        over = cfg.time_limit_min > 0 and time.time() - run.t_start > 60 * cfg.time_limit_min
+        over = cfg.time_limit_min > 0 and run.spent() > 60 * cfg.time_limit_min
         if (rnd + 1) % cfg.val_every == 0 or rnd + 1 == cfg.rounds or over:
             val = validate()  # 4. validate
             best = run.checkpoint(val, loss, dagger.beta)

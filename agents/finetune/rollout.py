@@ -1,14 +1,27 @@
 """Lockstep game-play of the navigator being fine-tuned (:mod:`agents.finetune.train`).
 
-Episodes are bare :class:`gameplay.state.GameState` games, one per slot; the frozen partners are asked
-batched each round through the env's own observation builder (:class:`_ObsAdapter`); the navigator
-decodes one batched step for the slots whose turn it is and, in training, keeps each decision's
-log-probability, value and entropy for the A2C loss.
+Episodes are bare :class:`gameplay.state.GameState` games, one per slot; the partners are asked batched
+each round through the env's own observation builder (:class:`_ObsAdapter`); the navigator decodes one
+batched step for the slots whose turn it is. What a training episode keeps of each decision depends on
+``keep``:
+
+- ``"graph"`` (A2C): the log-probability, value, entropy and imitation term with their autograd graph,
+  the decoder state carried with grad through the episode (backprop through the whole episode);
+- ``"inputs"`` (PPO): a detached :class:`StoredStep` (the cached encoder context, the step's features,
+  the decoder state it started from, the action, its log-probability and value at collection time),
+  so that :func:`recompute` can run the same decoder step again under new weights, batched over any
+  minibatch of decisions (the encoder is frozen, so its cached context stays valid);
+- ``"none"`` (evaluation): nothing.
+
+Each ``GameState.apply`` is credited (:func:`_apply`) with the shaped reward of :class:`RewardTerms` to
+the slot's last decision. A :class:`~agents.finetune.partners.LearnablePartner` that samples leaves
+its utterances in ``slot.said`` with the index of the navigator decision that follows them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -16,7 +29,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from agents.finetune.partners import LearnablePartner, Said
 from agents.visitron.features import (
+    StepBatch,
     VisitMemory,
     build_text,
     collate_text,
@@ -27,7 +42,19 @@ from agents.visitron.features import (
 )
 from agents.visitron.model import DecoderState, VisitronNavigator
 
-__all__ = ["GameplayHeads", "play_batch", "evaluate_gp"]
+__all__ = [
+    "GameplayHeads",
+    "RewardTerms",
+    "StoredStep",
+    "KEEP_NONE",
+    "KEEP_GRAPH",
+    "KEEP_INPUTS",
+    "play_batch",
+    "recompute",
+    "evaluate_gp",
+]
+
+KEEP_NONE, KEEP_GRAPH, KEEP_INPUTS = "none", "graph", "inputs"
 
 
 class GameplayHeads(nn.Module):
@@ -41,6 +68,47 @@ class GameplayHeads(nn.Module):
         nn.init.constant_(self.ask.bias, -1.0)
 
 
+@dataclass(frozen=True)
+class RewardTerms:
+    """The shaped team reward of a training episode (see :mod:`agents.finetune.train` for the choice).
+
+    The env pays three of the terms itself (:meth:`rules` configures it): the reduction of the distance
+    to the goal region at each move (1 per metre), ``success`` on a STOP whose navigation error is under
+    :data:`gameplay.metrics.MARGIN` (the SR test of the metrics), and ``-question_cost`` per question.
+    :func:`_apply` re-weights the progress to ``progress`` per metre and charges ``no_stop`` when the
+    episode ends without a STOP (truncated)."""
+
+    progress: float = 1.0
+    success: float = 3.0
+    no_stop: float = 0.0
+    question_cost: float = 0.0
+
+    def rules(self) -> dict[str, float]:
+        """The :class:`gameplay.state.GameConfig` fields that make the env pay the success and question terms."""
+        from gameplay.metrics import MARGIN
+
+        return {"success_bonus": self.success, "success_radius": MARGIN, "question_cost": self.question_cost}
+
+
+@dataclass
+class StoredStep:
+    """One decision as collected (no grad): what :func:`recompute` needs to run its decoder step again."""
+
+    context: torch.Tensor  # (S, D) the cached, projected encoder output of the dialog state
+    pano: torch.Tensor  # (36, P) step features, as featurize_steps made them
+    cand: torch.Tensor  # (K, C)
+    mask: torch.Tensor  # (A,) bool, legal actions (A = 2 + K in viewpoint selection)
+    bits: torch.Tensor  # (6,)
+    h: torch.Tensor  # (D,) decoder state the step started from
+    c: torch.Tensor  # (D,)
+    prev: torch.Tensor  # previous-action input
+    ask: bool  # an ask/navigate decision of the ask head (else a move)
+    action: int  # the move taken; for an ask decision 1 = asked, 0 = navigated
+    oracle: int  # the oracle's move where it can be imitated, else -1
+    logp: float  # log-probability of ``action`` at collection time
+    value: float  # value estimate at collection time
+
+
 class _Slot:
     """One episode in flight: its GameState (``env``), the navigator's decoder state and its trajectory."""
 
@@ -52,12 +120,28 @@ class _Slot:
         self.c: torch.Tensor | None = None  # (D,)
         self.prev: torch.Tensor | None = None
         self.memory = VisitMemory()  # places visited (read when the model has visited_channel)
-        self.logps: list[torch.Tensor] = []  # per decision: log-prob of the sampled action
+        self.logps: list[torch.Tensor] = []  # keep="graph", per decision: log-prob of the sampled action
         self.values: list[torch.Tensor] = []
         self.ents: list[torch.Tensor] = []
         self.imit: list[torch.Tensor] = []  # per move: cross-entropy to the oracle
-        self.rewards: list[float] = []
+        self.steps: list[StoredStep] = []  # keep="inputs", per decision
+        self.rewards: list[float] = []  # per decision (either keep)
+        self.said: list[tuple[str, int, Said | None]] = []  # (role, index of the next decision, utterance)
         self.total = 0.0
+
+
+@dataclass
+class _Play:
+    """What one lockstep batch is played with (the arguments of :func:`play_batch`)."""
+
+    model: VisitronNavigator
+    tok: Any
+    heads: GameplayHeads | None
+    rng: torch.Generator | None
+    learn_asking: bool
+    keep: str
+    terms: RewardTerms
+    ask_action: int  # gameplay.state.ASK
 
 
 def _encode(model: VisitronNavigator, tok: Any, slots: list[_Slot], obs: list[dict]) -> None:
@@ -102,26 +186,26 @@ def play_batch(
     episodes: Sequence[tuple[int, int]],
     rng: torch.Generator | None,
     learn_asking: bool = False,
-    train: bool = False,
+    keep: str = KEEP_NONE,
+    terms: RewardTerms | None = None,
 ) -> list[_Slot]:
     """Play ``episodes`` ((game index, seed)) in lockstep; the navigator samples with ``rng`` (argmax
-    when None) and asks with ``heads.ask`` when ``learn_asking``. With ``train`` the decisions keep
-    their autograd graph (log-probs, values, entropies, imitation terms) for the A2C loss; returns
-    the finished slots in input order."""
+    when None) and asks with ``heads.ask`` when ``learn_asking``. ``keep`` says what each decision
+    leaves for the loss (module docstring); ``terms`` shapes the reward (default: the env's own).
+    Returns the finished slots in input order."""
+    from gameplay.env import raw_env
     from gameplay.state import ASK, GameState
 
+    play = _Play(model, tok, heads, rng, learn_asking, keep, terms or RewardTerms(), ASK)
     slots = []
     for g, _ in episodes:
         game = games.games[g]
         slots.append(_Slot(GameState(games.scene(game), game, rules, features)))
     for p in {id(p): p for p in partners.values()}.values():
         p.reset([seed for _, seed in episodes], list(range(len(episodes))))
-    from gameplay.env import raw_env
-
     obs_of = raw_env.observe  # reuse the env's observation builder on a light adapter
     adapters = [_ObsAdapter(s.env, features, rules) for s in slots]
-    grad = torch.enable_grad() if train else torch.no_grad()
-    with grad:
+    with torch.enable_grad() if keep == KEEP_GRAPH else torch.no_grad():
         while True:
             live = [i for i, s in enumerate(slots) if not s.env.done]
             if not live:
@@ -134,13 +218,33 @@ def play_batch(
                 if idx:
                     obs = [obs_of(adapters[i], role) for i in idx]
                     acts = partners[role].act(obs, [{} for _ in idx], idx)
+                    _note_said(partners[role], role, [slots[i] for i in idx])
                     for i, a in zip(idx, acts):
-                        _reward(slots[i], slots[i].env.apply(a))
+                        _apply(slots[i], a, play.terms)
             idx = by.get("navigator", [])
             if idx:
                 nav_obs = [obs_of(adapters[i], "navigator") for i in idx]
-                _navigate(model, tok, heads, [slots[i] for i in idx], nav_obs, rng, learn_asking, train, ASK)
+                _navigate(play, [slots[i] for i in idx], nav_obs)
     return slots
+
+
+def _note_said(partner: Any, role: str, slots: list[_Slot]) -> None:
+    """Keep a sampling learnable partner's utterances, each with the index of the next navigator decision."""
+    if isinstance(partner, LearnablePartner) and partner.sampling:
+        for s, said in zip(slots, partner.last):
+            s.said.append((role, len(s.rewards), said))
+
+
+def _apply(s: _Slot, action: Any, terms: RewardTerms) -> None:
+    """Apply an action to the slot's game and credit the shaped reward (:class:`RewardTerms`): the env's
+    reward, its progress re-weighted, minus ``no_stop`` when this action ended the episode unstopped."""
+    env = s.env
+    before = float(env.goal_dist[env.pos])
+    r = env.apply(action)
+    r += (terms.progress - 1.0) * (before - float(env.goal_dist[env.pos]))
+    if env.truncated:
+        r -= terms.no_stop
+    _reward(s, r)
 
 
 def _reward(s: _Slot, r: float) -> None:
@@ -150,71 +254,132 @@ def _reward(s: _Slot, r: float) -> None:
         s.rewards[-1] += r
 
 
-def _decoder_inputs(slots: list[_Slot]) -> tuple[torch.Tensor, torch.Tensor, DecoderState]:
-    """The slots' encoder contexts padded into a batch (B, S, D) with their mask, and decoder states."""
+def _pad_contexts(contexts: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Encoder contexts (S_i, D) padded into a batch (B, S, D) with their mask (B, S)."""
+    n_s = max(c.shape[0] for c in contexts)
+    ctx = torch.zeros((len(contexts), n_s, contexts[0].shape[1]))
+    cmask = torch.zeros((len(contexts), n_s), dtype=torch.bool)
+    for i, c in enumerate(contexts):
+        ctx[i, : c.shape[0]], cmask[i, : c.shape[0]] = c, True
+    return ctx, cmask
+
+
+def _pad_rows(rows: Sequence[torch.Tensor]) -> torch.Tensor:
+    """Tensors of different first length, zero-padded (False for bool) and stacked."""
+    n = max(r.shape[0] for r in rows)
+    out = torch.zeros((len(rows), n, *rows[0].shape[1:]), dtype=rows[0].dtype)
+    for i, r in enumerate(rows):
+        out[i, : r.shape[0]] = r
+    return out
+
+
+def _entropy(logp: torch.Tensor) -> torch.Tensor:
+    """Entropy of categorical log-probabilities over the last axis (masked actions count for nothing)."""
+    return -(logp.exp() * logp.clamp(min=-30)).sum(-1)
+
+
+def _bernoulli_entropy(logit: torch.Tensor) -> torch.Tensor:
+    """Entropy of the ask/navigate decision with ask probability sigmoid(logit)."""
+    p = torch.sigmoid(logit)
+    return -(p * F.logsigmoid(logit) + (1 - p) * F.logsigmoid(-logit))
+
+
+def _stored(
+    s: _Slot,
+    step: StepBatch,
+    state: DecoderState,
+    i: int,
+    ask: bool,
+    action: int,
+    oracle: int,
+    lp: float,
+    v: float,
+) -> StoredStep:
+    """Row ``i`` of a batched decoder step as a :class:`StoredStep`."""
+    return StoredStep(
+        s.context, step.pano[i], step.cand[i], step.mask[i], step.bits[i], state.h[i], state.c[i], state.prev[i],
+        ask, action, oracle, lp, v,
+    )  # fmt: skip
+
+
+def _ask_decisions(
+    play: _Play,
+    slots: list[_Slot],
+    obs: list[dict],
+    attended: torch.Tensor,
+    value: torch.Tensor | None,
+    step: StepBatch,
+    state: DecoderState,
+) -> torch.Tensor:
+    """(B,) whether each slot asks (where ASK is legal), sampled from the ask head when ``learn_asking``;
+    each such decision is kept as ``play.keep`` says."""
     b = len(slots)
-    n_s = max(s.context.shape[0] for s in slots)
-    d = slots[0].context.shape[1]
-    ctx = torch.zeros((b, n_s, d))
-    cmask = torch.zeros((b, n_s), dtype=torch.bool)
-    for i, s in enumerate(slots):
-        ctx[i, : s.context.shape[0]], cmask[i, : s.context.shape[0]] = s.context, True
+    ask = torch.zeros(b, dtype=torch.bool)
+    if not play.learn_asking or play.heads is None:
+        return ask
+    can = torch.tensor([bool(o["action_mask"][play.ask_action]) for o in obs])
+    if not can.any():
+        return ask
+    a_logit = play.heads.ask(attended).squeeze(-1)  # (B,)
+    u = torch.rand(b, generator=play.rng) if play.rng is not None else torch.full((b,), 0.5)
+    ask = can & (u < torch.sigmoid(a_logit).detach())
+    for i, s in enumerate(slots if play.keep != KEEP_NONE else []):
+        if not can[i]:
+            continue
+        lp = F.logsigmoid(a_logit[i]) if ask[i] else F.logsigmoid(-a_logit[i])
+        if play.keep == KEEP_GRAPH:
+            s.logps.append(lp)
+            s.values.append(value[i])
+            s.ents.append(_bernoulli_entropy(a_logit[i]))
+        else:
+            s.steps.append(_stored(s, step, state, i, True, int(ask[i]), -1, float(lp), float(value[i])))
+        s.rewards.append(0.0)
+    return ask
+
+
+def _oracle_target(s: _Slot, mask: torch.Tensor, ask_action: int) -> int:
+    """The oracle's action when the navigator could take it (a legal move), else -1."""
+    oracle = int(s.env.oracle_action())
+    ok = 0 <= oracle < mask.shape[0] and oracle != ask_action and bool(mask[oracle])
+    return oracle if ok else -1
+
+
+def _keep_move(
+    play: _Play,
+    s: _Slot,
+    i: int,
+    logp: torch.Tensor,
+    act: int,
+    value: Any,
+    step: StepBatch,
+    state: DecoderState,
+) -> None:
+    """Keep a sampled move for the loss, as ``play.keep`` says (nothing in evaluation)."""
+    if play.keep == KEEP_NONE:
+        return
+    oracle = _oracle_target(s, step.mask[i], play.ask_action)
+    if play.keep == KEEP_GRAPH:
+        s.logps.append(logp[i, act])
+        s.values.append(value[i])
+        s.ents.append(_entropy(logp[i]))
+        if oracle >= 0:
+            s.imit.append(-logp[i, oracle])
+    else:
+        s.steps.append(_stored(s, step, state, i, False, act, oracle, float(logp[i, act]), float(value[i])))
+    s.rewards.append(0.0)
+
+
+def _navigate(play: _Play, slots: list[_Slot], obs: list[dict]) -> None:
+    """One batched decoder step for the slots whose navigator acts: ask, or sample and apply a move."""
+    model = play.model
+    model.train(False)
+    _encode(model, play.tok, slots, obs)
+    ctx, cmask = _pad_contexts([s.context for s in slots])
     state = DecoderState(
         h=torch.stack([s.h for s in slots]),
         c=torch.stack([s.c for s in slots]),
         prev=torch.stack([s.prev for s in slots]),
     )
-    return ctx, cmask, state
-
-
-def _ask_decisions(
-    heads: GameplayHeads,
-    slots: list[_Slot],
-    obs: list[dict],
-    attended: torch.Tensor,
-    value: torch.Tensor | None,
-    rng: torch.Generator | None,
-    train: bool,
-    ask_action: int,
-) -> torch.Tensor:
-    """(B,) whether each slot asks (where ASK is legal), sampled from the ask head; with ``train`` each
-    such decision is recorded (log-prob, value, entropy) for the loss."""
-    b = len(slots)
-    ask = torch.zeros(b, dtype=torch.bool)
-    can = torch.tensor([bool(o["action_mask"][ask_action]) for o in obs])
-    if not can.any():
-        return ask
-    a_logit = heads.ask(attended).squeeze(-1)  # (B,)
-    p_ask = torch.sigmoid(a_logit)
-    u = torch.rand(b, generator=rng) if rng is not None else torch.full((b,), 0.5)
-    ask = can & (u < p_ask.detach())
-    for i, s in enumerate(slots if train else []):
-        if can[i]:
-            lp = F.logsigmoid(a_logit[i]) if ask[i] else F.logsigmoid(-a_logit[i])
-            ent = -(p_ask[i] * F.logsigmoid(a_logit[i]) + (1 - p_ask[i]) * F.logsigmoid(-a_logit[i]))
-            s.logps.append(lp)
-            s.values.append(value[i])
-            s.ents.append(ent)
-            s.rewards.append(0.0)
-    return ask
-
-
-def _navigate(
-    model: VisitronNavigator,
-    tok: Any,
-    heads: GameplayHeads | None,
-    slots: list[_Slot],
-    obs: list[dict],
-    rng: torch.Generator | None,
-    learn_asking: bool,
-    train: bool,
-    ask_action: int,
-) -> None:
-    """One batched decoder step for the slots whose navigator acts: ask, or sample and apply a move."""
-    model.train(False)
-    _encode(model, tok, slots, obs)
-    b = len(slots)
-    ctx, cmask, state = _decoder_inputs(slots)
     cfg = model.config
     mems = [s.memory for s in slots] if cfg.visited_channel else None
     step = featurize_steps(
@@ -223,33 +388,63 @@ def _navigate(
     out = model.decode_step(ctx, cmask, step, state)
     logp = torch.log_softmax(out.logits, dim=-1)  # (B, A)
     probs = logp.exp()
-    value = heads.value(out.attended).squeeze(-1) if train else None  # (B,)
-    ask = torch.zeros(b, dtype=torch.bool)
-    if learn_asking and heads is not None:
-        ask = _ask_decisions(heads, slots, obs, out.attended, value, rng, train, ask_action)
-    if rng is not None:
-        acts = torch.multinomial(probs.detach(), 1, generator=rng).squeeze(1)  # (B,)
+    value = play.heads.value(out.attended).squeeze(-1) if play.keep != KEEP_NONE else None  # (B,)
+    ask = _ask_decisions(play, slots, obs, out.attended, value, step, state)
+    if play.rng is not None:
+        acts = torch.multinomial(probs.detach(), 1, generator=play.rng).squeeze(1)  # (B,)
     else:
         acts = probs.argmax(dim=1)
     prev = model.next_prev(step, acts)
     for i, s in enumerate(slots):
         if ask[i]:  # the move is re-decided after the answer, from the same decoder state
-            _reward(s, s.env.apply(ask_action))
+            _apply(s, play.ask_action, play.terms)
             continue
-        if train:
-            oracle = int(s.env.oracle_action())
-            s.logps.append(logp[i, acts[i]])
-            s.values.append(value[i])
-            s.ents.append(-(probs[i] * logp[i].clamp(min=-30)).sum())
-            if 0 <= oracle < logp.shape[1] and oracle != ask_action and bool(step.mask[i, oracle]):
-                s.imit.append(-logp[i, oracle])
-            s.rewards.append(0.0)
+        _keep_move(play, s, i, logp, int(acts[i]), value, step, state)
+        if play.keep == KEEP_GRAPH:
             s.h, s.c, s.prev = out.state.h[i], out.state.c[i], prev[i]
         else:
             s.h, s.c, s.prev = out.state.h[i].detach(), out.state.c[i].detach(), prev[i].detach()
         if mems is not None:
             s.memory.moved(obs[i], int(acts[i]))
-        _reward(s, s.env.apply(int(acts[i])))
+        _apply(s, int(acts[i]), play.terms)
+
+
+def recompute(
+    model: VisitronNavigator, heads: GameplayHeads, steps: Sequence[StoredStep]
+) -> dict[str, torch.Tensor]:
+    """Run the decoder step of stored decisions again, batched and with grad, under the current weights.
+
+    Returns (N,) tensors: ``logp`` of the action taken (the move, or ask/navigate), ``entropy``,
+    ``value``, ``imitation`` (cross-entropy to the oracle's move) and ``has_oracle`` (where that applies).
+    """
+    model.train(False)  # as in collection: no dropout, so unchanged weights give the stored log-probs
+    ctx, cmask = _pad_contexts([s.context for s in steps])
+    step = StepBatch(
+        torch.stack([s.pano for s in steps]),
+        _pad_rows([s.cand for s in steps]),
+        _pad_rows([s.mask for s in steps]),
+        torch.stack([s.bits for s in steps]),
+    )
+    state = DecoderState(
+        h=torch.stack([s.h for s in steps]),
+        c=torch.stack([s.c for s in steps]),
+        prev=torch.stack([s.prev for s in steps]),
+    )
+    out = model.decode_step(ctx, cmask, step, state)
+    logp = torch.log_softmax(out.logits, dim=-1)  # (N, A)
+    is_ask = torch.tensor([s.ask for s in steps])
+    act = torch.tensor([s.action for s in steps])
+    oracle = torch.tensor([s.oracle for s in steps])
+    a_logit = heads.ask(out.attended).squeeze(-1)  # (N,)
+    ask_lp = torch.where(act == 1, F.logsigmoid(a_logit), F.logsigmoid(-a_logit))
+    move_lp = logp.gather(1, act[:, None]).squeeze(1)
+    return {
+        "logp": torch.where(is_ask, ask_lp, move_lp),
+        "entropy": torch.where(is_ask, _bernoulli_entropy(a_logit), _entropy(logp)),
+        "value": heads.value(out.attended).squeeze(-1),
+        "imitation": -logp.gather(1, oracle.clamp(min=0)[:, None]).squeeze(1),
+        "has_oracle": oracle >= 0,
+    }
 
 
 class _ObsAdapter:
@@ -275,13 +470,14 @@ class _ObsAdapter:
 
 
 def _metrics(slots: list[_Slot]) -> dict[str, float]:
+    """Mean GP, SR, shaped reward, questions and share of episodes ended by STOP."""
     recs = [s.env.record() for s in slots]
-    gp = [float(r.metrics["gp"]) for r in recs]
     return {
-        "gp": float(np.mean(gp)),
+        "gp": float(np.mean([float(r.metrics["gp"]) for r in recs])),
         "sr": float(np.mean([float(r.metrics["sr"]) for r in recs])),
         "reward": float(np.mean([s.total for s in slots])),
         "questions": float(np.mean([s.env.turns for s in slots])),
+        "stopped": float(np.mean([bool(s.env.terminated) for s in slots])),
     }
 
 
@@ -294,6 +490,7 @@ def evaluate_gp(
     heads: GameplayHeads | None = None,
     learn_asking: bool = False,
     batch_size: int = 32,
+    terms: RewardTerms | None = None,
 ) -> dict[str, float]:
     """Greedy play on every (game, seed) of the held-out set: mean GP, SR, reward and questions."""
     games, features, rules = eval_set
@@ -301,5 +498,7 @@ def evaluate_gp(
     done: list[_Slot] = []
     for i in range(0, len(eps), batch_size):
         batch = eps[i : i + batch_size]
-        done += play_batch(model, tok, heads, partners, games, features, rules, batch, None, learn_asking)
+        done += play_batch(
+            model, tok, heads, partners, games, features, rules, batch, None, learn_asking, terms=terms
+        )
     return _metrics(done)

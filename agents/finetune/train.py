@@ -1,13 +1,46 @@
-"""``gameplay train gameplay``: fine-tune a VISITRON navigator by playing the game with frozen partners.
+"""``gameplay train gameplay``: fine-tune a VISITRON navigator by playing the game with pretrained partners.
 
 Episodes are played in lockstep on bare :class:`gameplay.state.GameState` games (one per slot) with a
-frozen, pretrained guide and questioner (called batched each round); the navigator samples its moves
-and is trained with A2C: a learned value baseline (a linear head on the decoder's attended state
-``h~``), advantages from discounted returns of the env's shared reward (distance reduction, success
-bonus, minus ``question_cost`` per question), an entropy bonus, and an optional DAgger-style imitation
-term (cross-entropy to the shortest-path oracle's action at the visited states) whose weight decays.
+pretrained guide and questioner (called batched each round); the navigator samples its moves. The
+encoder is frozen (its output is cached per dialog state); the decoder and a value head (linear on the
+decoder's attended state ``h~``) are trained.
 
-Asking: the game is played in ``regular`` mode by default (a question every ``ask_every`` moves, as
+**Reward** (shared by the team, one value per navigator decision; :class:`~agents.finetune.rollout.RewardTerms`):
+
+- ``progress_weight`` x the reduction of the shortest-path distance to the goal region at each move
+  (the RMM/CVDN step reward). Alone its episode sum telescopes to GP, the metric, which is indifferent
+  to stopping: that is how the earlier runs raised GP by walking to the step limit (SR 0.06).
+- ``success_reward`` on STOP when the navigation error is under 3 m (:data:`gameplay.metrics.MARGIN`,
+  the SR of the metrics; the env pays it as its ``success_bonus``), once, and never for an episode that
+  is cut off there: the issue's "success only on STOP". Worth the success radius (3.0 by default):
+  once inside the radius, stopping is worth at least as much as the progress still to be had.
+- ``-no_stop_penalty`` when the episode ends without STOP (truncated at ``max_steps``, or by
+  ``max_turns``). It makes walking to the limit the worst ending, so the navigator has a reason to
+  stop at all; it is kept small against the progress term (1.0 in ``gameplay-ppo-tiny.yaml``), else
+  stopping at the start (no progress, no penalty) beats trying. Default 0, the earlier runs' reward.
+- ``-question_cost`` per question (the env's ``GameConfig.question_cost``).
+
+With the defaults (1, 3, 0, question_cost) the reward is the env's own.
+
+**Algorithm** (``algorithm``; :mod:`agents.finetune.losses`): ``a2c`` takes one step per batch,
+backpropagating through the decoder over the whole episode, with discounted returns and the value
+baseline. ``ppo`` records each decision's inputs and log-probability at collection time (no graph),
+computes GAE(``gae_lambda``) advantages, then makes ``ppo_epochs`` passes over ``ppo_minibatches``
+shuffled minibatches of decisions, recomputing each decision's decoder step from its stored decoder
+state (gradient through one step: truncated backprop) and taking the clipped surrogate
+(``ppo_clip``). Both add an entropy bonus (``entropy_coef``) and a DAgger-style imitation term
+(cross-entropy to the shortest-path oracle's move at the visited states) whose weight decays
+linearly from ``imitation_weight`` to ``imitation_final``.
+
+**Partners**: ``--guide`` and ``--questioner`` name them (``template``, ``seq2seq:DIR``, ...). With
+``train_guide`` / ``train_questioner`` a seq2seq partner learns too (RMM's both sides learning): in
+training episodes it samples its utterances (temperature 1) and takes a REINFORCE step per update on
+the same shared reward (:mod:`agents.finetune.partners`, lr ``partner_lr``); in the held-out
+evaluation it decodes as its name says (greedy by default). It is saved as ``best/guide`` /
+``best/questioner`` (``--guide seq2seq:OUT/best/guide``). Either flag with a partner that is not a
+seq2seq model is an error.
+
+**Asking**: the game is played in ``regular`` mode by default (a question every ``ask_every`` moves, as
 RMM), so the guide's answers shape the navigator's input. With ``learn_asking: true`` the game is in
 ``general`` mode and a binary ask head (a linear logit on ``h~``) is trained jointly: at each move
 where ASK is legal the navigator first samples ask / navigate, asking costs ``question_cost``, and
@@ -15,9 +48,8 @@ the policy gradient trades goal progress against questions (sweep ``question_cos
 stored beside the navigator as ``gameplay_heads.safetensors``; ``--navigator visitron:DIR`` loads the
 navigator alone (it never asks by itself).
 
-The encoder is frozen (its output is cached per dialog state); the decoder is trained. Outputs under
-``--out``: ``last/`` (resumable: checkpoint + ``trainer_state.pt``), ``best/`` (best held-out GP),
-``log.jsonl``, ``train_config.json``, ``summary.json``.
+Outputs under ``--out``: ``last/`` (resumable: checkpoint + ``trainer_state.pt``), ``best/`` (best
+held-out GP), ``log.jsonl``, ``train_config.json``, ``summary.json``.
 """
 
 from __future__ import annotations
@@ -26,19 +58,29 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from agents.checkpoints import resolve_checkpoint
 from agents.config import config_to_dict, describe_config, load_config
-from agents.finetune.rollout import GameplayHeads, _metrics, _Slot, evaluate_gp, play_batch
+from agents.finetune.losses import a2c_loss, ppo_batch, ppo_loss, reinforce_loss
+from agents.finetune.partners import LearnablePartner
+from agents.finetune.rollout import (
+    KEEP_GRAPH,
+    KEEP_INPUTS,
+    GameplayHeads,
+    RewardTerms,
+    _metrics,
+    evaluate_gp,
+    play_batch,
+)
 from agents.visitron.model import VisitronNavigator
+from scenarios.errors import ScenarioError
 
 __all__ = [
     "GameplayTrainConfig",
@@ -49,10 +91,13 @@ __all__ = [
     "a2c_loss",
     "make_partners",
     "load_heads",
+    "reward_terms",
     "main",
 ]
 
 HEADS_FILE = "gameplay_heads.safetensors"
+ALGORITHMS = ("a2c", "ppo")
+ROLES = ("guide", "questioner")
 
 
 @dataclass
@@ -73,8 +118,30 @@ class GameplayTrainConfig:
     "navigation actions per episode"
     question_cost: float = 0.1
     "reward cost per question (the env's GameConfig.question_cost)"
+    progress_weight: float = 1.0
+    "reward per metre of reduction of the distance to the goal region at each move"
+    success_reward: float = 3.0
+    "reward on STOP with navigation error under 3 m (the SR test; the env's success_bonus)"
+    no_stop_penalty: float = 0.0
+    "reward cost when an episode ends without STOP (truncated at max_steps or max_turns)"
     learn_asking: bool = False
     "train a binary ask head jointly (general mode; asking is an action that costs question_cost)"
+    algorithm: str = "a2c"
+    "'a2c' (one step per batch, backprop through the episode) or 'ppo' (clipped surrogate on GAE)"
+    ppo_epochs: int = 4
+    "ppo: passes over each batch of decisions"
+    ppo_minibatches: int = 4
+    "ppo: shuffled minibatches per pass (one optimizer step each)"
+    ppo_clip: float = 0.2
+    "ppo: clip range epsilon of the probability ratio"
+    gae_lambda: float = 0.95
+    "ppo: lambda of the GAE advantages (1 = discounted returns minus the value)"
+    train_guide: bool = False
+    "fine-tune the seq2seq guide too (REINFORCE on its sampled utterances, the same reward)"
+    train_questioner: bool = False
+    "fine-tune the seq2seq questioner too (REINFORCE on its sampled utterances, the same reward)"
+    partner_lr: float = 1e-5
+    "AdamW learning rate of the co-trained guide / questioner"
     iters: int = 60
     "updates; each plays batch_size episodes"
     batch_size: int = 16
@@ -105,6 +172,41 @@ class GameplayTrainConfig:
     "stop after this many minutes (0 = no limit); the final evaluation still runs"
 
 
+def _check(cfg: GameplayTrainConfig, partners: dict[str, str]) -> None:
+    """Refuse a config value the trainer cannot run, or a partner to co-train that cannot learn (by its
+    name, ``partners``: role -> name), in one line, before any work."""
+    for role, name in partners.items():
+        if getattr(cfg, f"train_{role}") and not str(name).startswith("seq2seq:"):
+            raise _not_learnable(role, name)
+    if cfg.algorithm not in ALGORITHMS:
+        raise ScenarioError(f"algorithm must be one of {', '.join(ALGORITHMS)}, not {cfg.algorithm!r}")
+    if cfg.mode not in ("regular", "general"):
+        raise ScenarioError(f"mode must be regular or general, not {cfg.mode!r}")
+    for name in ("iters", "batch_size", "eval_every", "ppo_epochs", "ppo_minibatches", "eval_seeds"):
+        if getattr(cfg, name) < 1:
+            raise ScenarioError(f"{name} must be >= 1, not {getattr(cfg, name)!r}")
+    for name in ("question_cost", "no_stop_penalty", "progress_weight", "success_reward", "partner_lr"):
+        if getattr(cfg, name) < 0:
+            raise ScenarioError(f"{name} must be >= 0, not {getattr(cfg, name)!r}")
+    if not 0 < cfg.ppo_clip < 1:
+        raise ScenarioError(f"ppo_clip must be in (0, 1), not {cfg.ppo_clip!r}")
+    if not 0 <= cfg.gae_lambda <= 1:
+        raise ScenarioError(f"gae_lambda must be in [0, 1], not {cfg.gae_lambda!r}")
+    if not 0 < cfg.gamma <= 1:
+        raise ScenarioError(f"gamma must be in (0, 1], not {cfg.gamma!r}")
+
+
+def _not_learnable(role: str, name: str) -> ScenarioError:
+    return ScenarioError(
+        f"train_{role}: the {role} {name!r} cannot learn; give a seq2seq one (--{role} seq2seq:DIR)"
+    )
+
+
+def reward_terms(cfg: GameplayTrainConfig) -> RewardTerms:
+    """The shaped reward of the config (module docstring)."""
+    return RewardTerms(cfg.progress_weight, cfg.success_reward, cfg.no_stop_penalty, cfg.question_cost)
+
+
 # ----------------------------------------------------------------------------- play
 def _make_games(spec: str, data_dir: Path | None, cfg: GameplayTrainConfig) -> tuple[Any, Any, Any]:
     """(GameSet, features, GameConfig) for a spec."""
@@ -117,58 +219,37 @@ def _make_games(spec: str, data_dir: Path | None, cfg: GameplayTrainConfig) -> t
         mode="general" if cfg.learn_asking else cfg.mode,
         ask_every=cfg.ask_every,
         max_steps=cfg.max_steps,
-        question_cost=cfg.question_cost,
         max_degree=max(1, games.max_degree),
+        **reward_terms(cfg).rules(),
     )
     return games, SemanticFeatures(games.scenes), rules
 
 
-# ----------------------------------------------------------------------------- loss
-def a2c_loss(
-    slots: list[_Slot], cfg: GameplayTrainConfig, imitation: float
-) -> tuple[torch.Tensor, dict[str, float]]:
-    """Policy-gradient + value + entropy + imitation loss over the episodes' decisions."""
-    logps, values, ents, rets, imit = [], [], [], [], []
-    for s in slots:
-        g = 0.0
-        r_out = []
-        for r in reversed(s.rewards):
-            g = r + cfg.gamma * g
-            r_out.append(g)
-        rets += reversed(r_out)
-        logps += s.logps
-        values += s.values
-        ents += s.ents
-        imit += s.imit
-    if not logps:
-        z = torch.zeros((), requires_grad=True)
-        return z, {}
-    lp, v, ent = torch.stack(logps), torch.stack(values), torch.stack(ents)  # (N,)
-    ret = torch.tensor(rets, dtype=torch.float32)  # (N,)
-    adv = ret - v.detach()
-    adv = (adv - adv.mean()) / (adv.std() + 1e-6) if len(adv) > 1 else adv
-    pg = -(lp * adv).mean()
-    vloss = F.mse_loss(v, ret)
-    il = torch.stack(imit).mean() if imit else torch.zeros(())
-    loss = pg + cfg.value_coef * vloss - cfg.entropy_coef * ent.mean() + imitation * il
-    return loss, {
-        "pg": pg.item(),
-        "value": vloss.item(),
-        "entropy": ent.mean().item(),
-        "imitation": il.item(),
-    }
+def make_partners(guide: str, questioner: str) -> dict[str, Any]:
+    """The guide and questioner, by name (``template``, ``seq2seq:DIR``, ``random-answer``...)."""
+    from gameplay.policy import resolve
+
+    return {"guide": resolve("guide", guide), "questioner": resolve("questioner", questioner)}
+
+
+def _learners(
+    cfg: GameplayTrainConfig, partners: dict[str, Any], names: dict[str, str], rng: torch.Generator
+) -> dict[str, LearnablePartner]:
+    """Wrap the partners that ``train_guide`` / ``train_questioner`` fine-tune (replacing them in
+    ``partners``); a flag on a partner that is not a seq2seq model is a ScenarioError."""
+    from agents.seq2seq.policy import Seq2SeqPolicy
+
+    learners = {}
+    for role in ROLES:
+        if not getattr(cfg, f"train_{role}"):
+            continue
+        if not isinstance(partners[role], Seq2SeqPolicy):
+            raise _not_learnable(role, names[role])
+        learners[role] = partners[role] = LearnablePartner(partners[role], rng)
+    return learners
 
 
 # ----------------------------------------------------------------------------- checkpoints
-def _save(
-    model: VisitronNavigator, tok: Any, heads: GameplayHeads, path: Path, extra: dict[str, Any]
-) -> None:
-    from safetensors.torch import save_file
-
-    model.save_pretrained(path, tok, extra=extra)
-    save_file({k: v.detach().contiguous() for k, v in heads.state_dict().items()}, str(path / HEADS_FILE))
-
-
 def load_heads(path: str | Path, d: int) -> GameplayHeads:
     """The value/ask heads saved beside a fine-tuned navigator (fresh ones when absent)."""
     from safetensors.torch import load_file
@@ -180,16 +261,9 @@ def load_heads(path: str | Path, d: int) -> GameplayHeads:
     return heads
 
 
-def make_partners(guide: str, questioner: str) -> dict[str, Any]:
-    """The frozen guide and questioner, by name (``template``, ``seq2seq:DIR``, ``random-answer``...)."""
-    from gameplay.policy import resolve
-
-    return {"guide": resolve("guide", guide), "questioner": resolve("questioner", questioner)}
-
-
 @dataclass
 class _Run:
-    """A fine-tuning run in progress: the model and heads, their optimizer, the partners and games."""
+    """A fine-tuning run in progress: the model and heads, their optimizers, the partners and games."""
 
     cfg: GameplayTrainConfig
     out: Path
@@ -199,13 +273,33 @@ class _Run:
     opt: torch.optim.Optimizer
     rng: torch.Generator
     partners: dict[str, Any]
+    learners: dict[str, LearnablePartner]
+    partner_opt: torch.optim.Optimizer | None
     train_set: tuple[Any, Any, Any]
     eval_set: tuple[Any, Any, Any]
     extra: dict[str, Any]
-    log: Any
-    history: list[dict[str, Any]]
+    terms: RewardTerms
+    draw: np.random.Generator
+    log: Any = None
+    history: list[dict[str, Any]] = field(default_factory=list)
     it: int = 0
     best_gp: float = -float("inf")
+
+    @property
+    def params(self) -> list[nn.Parameter]:
+        """The navigator's trainable parameters and its heads'."""
+        return [p for p in self.model.parameters() if p.requires_grad] + list(self.heads.parameters())
+
+
+def _save(run: _Run, path: Path, extra: dict[str, Any]) -> None:
+    """Write the navigator, its heads and the co-trained partners (``path/guide``...) to ``path``."""
+    from safetensors.torch import save_file
+
+    run.model.save_pretrained(path, run.tok, extra=extra)
+    heads = {k: v.detach().contiguous() for k, v in run.heads.state_dict().items()}
+    save_file(heads, str(path / HEADS_FILE))
+    for role, p in run.learners.items():
+        p.model.save_pretrained(path / role, extra={"gameplay": {"navigator": str(path), "iter": run.it}})
 
 
 def _trainable(
@@ -227,11 +321,73 @@ def _trainable(
     return model, tok, heads, torch.optim.AdamW(groups, weight_decay=0.0)
 
 
+def _open_run(
+    cfg: GameplayTrainConfig,
+    navigator: str | Path,
+    guide: str,
+    questioner: str,
+    out: Path,
+    data_dir: Path | None,
+) -> _Run:
+    """Check the config, load the partners, the navigator (from ``out/last`` when it resumes) and the
+    games, and write ``train_config.json``."""
+    names = {"guide": guide, "questioner": questioner}
+    _check(cfg, names)
+    torch.set_num_threads(max(1, cfg.threads))
+    out.mkdir(parents=True, exist_ok=True)
+    last = out / "last"
+    resume = (last / "trainer_state.pt").is_file()
+    model, tok, heads, opt = _trainable(cfg, last if resume else resolve_checkpoint(navigator, "navigator"))
+    rng = torch.Generator().manual_seed(cfg.seed)
+    partners = make_partners(
+        guide, questioner
+    )  # after the heads: a seq2seq model's init draws from torch's RNG
+    learners = _learners(cfg, partners, names, rng)
+    partner_params = [q for p in learners.values() for q in p.model.parameters()]
+    partner_opt = torch.optim.AdamW(partner_params, lr=cfg.partner_lr, weight_decay=0.0) if learners else None
+    source = {"guide": guide, "questioner": questioner, "source": str(navigator)}
+    extra = {"gameplay": {**source, "algorithm": cfg.algorithm, "co_trained": sorted(learners)}}
+    train_set = _make_games(cfg.train_games, data_dir, cfg)
+    eval_set = _make_games(cfg.eval_games, data_dir, cfg)
+    draw = np.random.default_rng([cfg.seed, 17])
+    run = _Run(cfg, out, model, tok, heads, opt, rng, partners, learners, partner_opt, train_set, eval_set,
+               extra, reward_terms(cfg), draw)  # fmt: skip
+    if resume:
+        _resume(run, last)
+    run_cfg = {**config_to_dict(cfg), "navigator": str(navigator), "guide": guide, "questioner": questioner}
+    (out / "train_config.json").write_text(json.dumps(run_cfg, indent=2) + "\n")
+    return run
+
+
+def _resume(run: _Run, last: Path) -> None:
+    """Restore the optimizers, counters, random state, episode draws and co-trained partners of ``last``."""
+    from safetensors.torch import load_model
+
+    st = torch.load(last / "trainer_state.pt", weights_only=False)
+    run.opt.load_state_dict(st["optimizer"])
+    run.it, run.best_gp = int(st["iter"]), float(st["best_gp"])
+    run.rng.set_state(st["rng"])
+    for role, p in run.learners.items():  # (a partner that was not learning before starts from its name)
+        if (last / role / "model.safetensors").is_file():
+            load_model(p.model, str(last / role / "model.safetensors"))
+    if run.partner_opt is not None and st.get("partner_optimizer"):
+        run.partner_opt.load_state_dict(st["partner_optimizer"])
+    for _ in range(run.it):  # the same episode draws after a resume
+        _draw(run)
+
+
 def _evaluate(run: _Run, tag: str) -> dict[str, float]:
-    """Greedy play on the held-out games, logged."""
-    m = evaluate_gp(
-        run.model, run.tok, run.partners, run.eval_set, run.cfg.eval_seeds, run.heads, run.cfg.learn_asking
-    )
+    """Greedy play on the held-out games (co-trained partners decode as their names say), logged."""
+    for p in run.learners.values():
+        p.sampling = False
+    try:
+        m = evaluate_gp(
+            run.model, run.tok, run.partners, run.eval_set, run.cfg.eval_seeds, run.heads,
+            run.cfg.learn_asking, terms=run.terms,
+        )  # fmt: skip
+    finally:
+        for p in run.learners.values():
+            p.sampling = True
     m.update(iter=run.it, split=tag)
     run.log.write(json.dumps(m) + "\n")
     run.log.flush()
@@ -244,47 +400,93 @@ def _checkpoint(run: _Run) -> None:
     ev = _evaluate(run, "eval")
     if ev["gp"] > run.best_gp:
         run.best_gp = ev["gp"]
-        _save(run.model, run.tok, run.heads, run.out / "best", {**run.extra, "iter": run.it, "eval": ev})
+        _save(run, run.out / "best", {**run.extra, "iter": run.it, "eval": ev})
     last = run.out / "last"
-    _save(run.model, run.tok, run.heads, last, {**run.extra, "iter": run.it})
-    torch.save(
-        {
-            "optimizer": run.opt.state_dict(),
-            "iter": run.it,
-            "best_gp": run.best_gp,
-            "rng": run.rng.get_state(),
-        },
-        last / "trainer_state.pt",
-    )
+    _save(run, last, {**run.extra, "iter": run.it})
+    state = {
+        "optimizer": run.opt.state_dict(),
+        "iter": run.it,
+        "best_gp": run.best_gp,
+        "rng": run.rng.get_state(),
+    }
+    if run.partner_opt is not None:
+        state["partner_optimizer"] = run.partner_opt.state_dict()
+    torch.save(state, last / "trainer_state.pt")
 
 
-def _update(run: _Run, draw: np.random.Generator, params: list[nn.Parameter]) -> dict[str, float]:
-    """Play one batch of training episodes and take one A2C step; returns the logged record."""
-    cfg = run.cfg
-    n_train = len(run.train_set[0].games)
-    games_i = draw.integers(n_train, size=cfg.batch_size)
-    seeds = draw.integers(1 << 30, size=cfg.batch_size)
-    eps = [(int(g), int(s)) for g, s in zip(games_i, seeds)]
-    frac = run.it / max(1, cfg.iters - 1)
-    imitation = cfg.imitation_weight + (cfg.imitation_final - cfg.imitation_weight) * frac
-    slots = play_batch(
-        run.model,
-        run.tok,
-        run.heads,
-        run.partners,
-        *run.train_set,
-        eps,
-        run.rng,
-        cfg.learn_asking,
-        train=True,
-    )
-    loss, parts = a2c_loss(slots, cfg, imitation)
-    run.opt.zero_grad()
+# ----------------------------------------------------------------------------- updates
+def _draw(run: _Run) -> list[tuple[int, int]]:
+    """The next batch of training episodes: (game index, seed) pairs."""
+    n_train, b = len(run.train_set[0].games), run.cfg.batch_size
+    games_i = run.draw.integers(n_train, size=b)
+    seeds = run.draw.integers(1 << 30, size=b)
+    return [(int(g), int(s)) for g, s in zip(games_i, seeds)]
+
+
+def _imitation_at(cfg: GameplayTrainConfig, it: int) -> float:
+    """The imitation weight at update ``it`` (linear from imitation_weight to imitation_final)."""
+    frac = it / max(1, cfg.iters - 1)
+    return cfg.imitation_weight + (cfg.imitation_final - cfg.imitation_weight) * frac
+
+
+def _step(opt: torch.optim.Optimizer, loss: torch.Tensor, params: list[nn.Parameter], clip: float) -> None:
+    """One optimizer step on ``loss`` with the gradient norm clipped."""
+    opt.zero_grad()
     loss.backward()
-    nn.utils.clip_grad_norm_(params, cfg.grad_clip)
-    run.opt.step()
+    nn.utils.clip_grad_norm_(params, clip)
+    opt.step()
+
+
+def _a2c_step(run: _Run, slots: list[Any], imitation: float) -> dict[str, float]:
+    """One A2C step on the batch (played with keep='graph')."""
+    loss, parts = a2c_loss(slots, run.cfg, imitation)
+    _step(run.opt, loss, run.params, run.cfg.grad_clip)
+    return {"loss": loss.item(), **parts}
+
+
+def _ppo_step(run: _Run, slots: list[Any], imitation: float) -> dict[str, float]:
+    """PPO on the batch (played with keep='inputs'): ppo_epochs passes over shuffled minibatches; the
+    logged parts are means over the minibatch steps."""
+    cfg = run.cfg
+    batch = ppo_batch(slots, cfg.gamma, cfg.gae_lambda)
+    if batch is None:
+        return {}
+    logs = []
+    for _ in range(cfg.ppo_epochs):
+        order = torch.randperm(len(batch), generator=run.rng)
+        for idx in order.chunk(cfg.ppo_minibatches):
+            loss, parts = ppo_loss(run.model, run.heads, batch, idx, cfg, imitation)
+            _step(run.opt, loss, run.params, cfg.grad_clip)
+            logs.append(parts)
+    return {k: float(np.mean([p[k] for p in logs])) for k in logs[0]}
+
+
+def _partner_step(run: _Run, slots: list[Any]) -> dict[str, Any]:
+    """One REINFORCE step of the co-trained partners on the batch's utterances."""
+    if not run.learners:
+        return {}
+    loss, parts = reinforce_loss(run.learners, slots, run.cfg.gamma)
+    if loss is not None:
+        params = [q for p in run.learners.values() for q in p.model.parameters()]
+        _step(run.partner_opt, loss, params, run.cfg.grad_clip)
+        parts["partner_loss"] = loss.item()
+    return parts
+
+
+def _update(run: _Run) -> dict[str, Any]:
+    """One update: play a batch of training episodes, take the algorithm's steps, then the partners'."""
+    cfg = run.cfg
+    eps = _draw(run)
+    imitation = _imitation_at(cfg, run.it)
+    keep = KEEP_INPUTS if cfg.algorithm == "ppo" else KEEP_GRAPH
+    model, tok, heads = run.model, run.tok, run.heads
+    slots = play_batch(
+        model, tok, heads, run.partners, *run.train_set, eps, run.rng, cfg.learn_asking, keep, run.terms
+    )
+    parts = _ppo_step(run, slots, imitation) if cfg.algorithm == "ppo" else _a2c_step(run, slots, imitation)
+    parts.update(_partner_step(run, slots))
     run.it += 1
-    return {"iter": run.it, "split": "train", "loss": loss.item(), **parts, **_metrics(slots)}
+    return {"iter": run.it, "split": "train", **parts, **_metrics(slots)}
 
 
 def train(
@@ -296,43 +498,21 @@ def train(
     data_dir: Path | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Fine-tune ``navigator`` (a checkpoint dir) with the frozen partners; resumes from ``out/last``."""
+    """Fine-tune ``navigator`` (a checkpoint dir) with the partners; resumes from ``out/last``."""
     from tqdm import tqdm
 
-    torch.set_num_threads(max(1, cfg.threads))
-    out.mkdir(parents=True, exist_ok=True)
-    last = out / "last"
-    resume = (last / "trainer_state.pt").is_file()
-    model, tok, heads, opt = _trainable(cfg, last if resume else resolve_checkpoint(navigator, "navigator"))
-    params = [p for p in model.parameters() if p.requires_grad] + list(heads.parameters())
-    rng = torch.Generator().manual_seed(cfg.seed)
-    run_cfg = {**config_to_dict(cfg), "navigator": str(navigator), "guide": guide, "questioner": questioner}
-    extra = {"gameplay": {"guide": guide, "questioner": questioner, "source": str(navigator)}}
-    partners = make_partners(guide, questioner)
-    train_set = _make_games(cfg.train_games, data_dir, cfg)
-    eval_set = _make_games(cfg.eval_games, data_dir, cfg)
-    run = _Run(cfg, out, model, tok, heads, opt, rng, partners, train_set, eval_set, extra, None, [])
-    if resume:
-        st = torch.load(last / "trainer_state.pt", weights_only=False)
-        opt.load_state_dict(st["optimizer"])
-        run.it, run.best_gp = int(st["iter"]), float(st["best_gp"])
-        rng.set_state(st["rng"])
-    (out / "train_config.json").write_text(json.dumps(run_cfg, indent=2) + "\n")
-    draw = np.random.default_rng([cfg.seed, 17])
-    for _ in range(run.it):  # the same episode draws after a resume
-        draw.integers(len(train_set[0].games), size=cfg.batch_size)
-        draw.integers(1 << 30, size=cfg.batch_size)
+    run = _open_run(cfg, navigator, guide, questioner, out, data_dir)
     run.log = (out / "log.jsonl").open("a")
     if run.it == 0:
         before = _evaluate(run, "before")
         run.best_gp = before["gp"]
-        _save(model, tok, heads, out / "best", {**extra, "iter": 0, "eval": before})
+        _save(run, out / "best", {**run.extra, "iter": 0, "eval": before})
     t0 = time.time()
     bar = tqdm(total=cfg.iters, initial=run.it, desc="gameplay", disable=not progress, dynamic_ncols=True)
     while run.it < cfg.iters:
         if cfg.time_limit_min > 0 and time.time() - t0 > 60 * cfg.time_limit_min:
             break
-        rec = _update(run, draw, params)
+        rec = _update(run)
         run.log.write(json.dumps(rec) + "\n")
         bar.update(1)
         bar.set_postfix(reward=f"{rec['reward']:.2f}", gp=f"{rec['gp']:.2f}", q=f"{rec['questions']:.1f}")

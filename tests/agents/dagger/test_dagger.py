@@ -178,6 +178,7 @@ def _small_config(path: Path, rounds: int) -> Path:
         "beta_rounds": 1000,  # the oracle drives: a fixed state distribution, so the loss must fall
         "val_every": 3,
         "lr": 0.003,
+        "lr_final": 0.5,
     }
     path.write_text("\n".join(f"{k}: {v}" for k, v in cfg.items()) + "\n")
     return path
@@ -194,15 +195,23 @@ def test_train_command_lowers_loss_saves_and_resumes(tmp_path):
     assert np.mean(last[-2:]) < np.mean(first[:2])
     rows = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
     assert [r["round"] for r in rows] == [3, 6] and all(0 < r["rollout_share"] < 1 for r in rows)
+    assert 0.003 > rows[0]["lr"] > rows[1]["lr"] >= 0.0015  # decays with the rounds done
     assert (out / "best" / "model.safetensors").is_file() and (out / "last" / "trainer_state.pt").is_file()
     # the checkpoint plays, and decodes as it was trained (reset_on_dialog)
     nav = resolve("navigator", f"visitron:{out}")  # the run folder is the checkpoint
     assert nav.cfg.reset_on_dialog
     # resume: more rounds continue from round 6
     assert main(["train", "dagger", "--config", str(cfg), "--out", str(out), "--set", "rounds=7"]) == 0
-    assert json.loads((out / "summary.json").read_text())["rounds"] == 7
+    resumed = json.loads((out / "summary.json").read_text())
+    assert resumed["rounds"] == 7 and resumed["seconds"] > summary["seconds"]  # time before counts
     # another config on the same --out is refused, with exit status 2
     assert main(["train", "dagger", "--config", str(cfg), "--out", str(out), "--set", "lr=0.1"]) == 2
+
+
+def test_lr_decays_linearly_with_the_run_progress():
+    cfg = dagger.DaggerConfig(lr=1.0, lr_final=0.1)
+    assert [round(dagger.lr_at(p, cfg), 6) for p in (0, 0.5, 1, 2)] == [1.0, 0.55, 0.1, 0.1]
+    assert dagger.lr_at(0.7, dagger.DaggerConfig(lr=0.3)) == 0.3  # lr_final 1: constant
 
 
 def test_beta_decays_linearly_to_zero():

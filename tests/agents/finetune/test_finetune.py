@@ -1,39 +1,21 @@
-"""Joint fine-tuning in game-play (``gameplay train gameplay``): a few A2C updates of a tiny navigator
-improve its mean episode reward on a fixed set of episodes; the checkpoint plays as ``visitron:DIR``;
-a rerun resumes; the ask head trains in general mode."""
+"""Joint fine-tuning in game-play (``gameplay train gameplay``): a few A2C or PPO updates of a tiny
+navigator improve its mean episode reward on a fixed set of episodes; the checkpoint plays as
+``visitron:DIR``; a rerun resumes; the ask head trains in general mode; bad config values are one-line
+errors with exit status 2."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 
 import pytest
 
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 torch = pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
 from agents.finetune.train import HEADS_FILE, GameplayTrainConfig, main, train  # noqa: E402
-from agents.text import load_tokenizer, minilm_path  # noqa: E402
-from agents.visitron.model import VisitronConfig, build_model  # noqa: E402
 
-pytestmark = pytest.mark.skipif(minilm_path() is None, reason="the MiniLM tokenizer package is not installed")
-
-TINY = dict(
-    hidden_size=32, num_layers=1, num_heads=2, intermediate_size=64, decoder_hidden=64, action_embed=16
-)
 GAMES = "procedural:2:7"
-
-
-@pytest.fixture(scope="module")
-def navigator(tmp_path_factory):
-    """A randomly initialised tiny navigator checkpoint."""
-    tok = load_tokenizer()
-    torch.manual_seed(0)
-    model = build_model(VisitronConfig(action_space="viewpoint", **TINY), tok)
-    return model.save_pretrained(tmp_path_factory.mktemp("nav") / "ckpt", tok)
 
 
 def _cfg(**kw) -> GameplayTrainConfig:
@@ -119,7 +101,7 @@ def test_ask_head_trains_in_general_mode_via_cli(navigator, tmp_path, capsys):
     assert main(argparse.Namespace(show_config=True)) == 0
 
 
-def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tmp_path, capsys):
+def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tiny_dims, tmp_path, capsys):
     """``--asking rl:RUN[:T]``: the ask logit of a tiny ``learn_asking`` run asks by its threshold, takes a
     budget, and refuses any navigator but the one it was trained with."""
     from safetensors.torch import save_file
@@ -157,7 +139,7 @@ def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tmp_path, capsys):
     # no heads file, or an untrained (initial) ask logit: refused
     with pytest.raises(RLAskerError, match="no gameplay_heads"):
         resolve("asking", f"rl:{navigator}")
-    save_file(GameplayHeads(TINY["decoder_hidden"]).state_dict(), str(tmp_path / "heads.safetensors"))
+    save_file(GameplayHeads(tiny_dims["decoder_hidden"]).state_dict(), str(tmp_path / "heads.safetensors"))
     fresh = tmp_path / "fresh"
     fresh.mkdir()
     for f in navigator.iterdir():
@@ -165,3 +147,63 @@ def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tmp_path, capsys):
     (fresh / HEADS_FILE).symlink_to(tmp_path / "heads.safetensors")
     with pytest.raises(RLAskerError, match="untrained"):
         resolve("asking", f"rl:{fresh}")
+
+
+def test_ppo_updates_improve_reward_and_resume(navigator, tmp_path):
+    """PPO with the issue-17 reward (a no-stop penalty): a few updates raise the held-out reward; a
+    rerun with more updates resumes from last/ and logs only the new ones."""
+    out = tmp_path / "ppo"
+    kw = dict(algorithm="ppo", ppo_epochs=2, ppo_minibatches=2, no_stop_penalty=0.5, success_reward=3.0)
+    summary = train(_cfg(**kw), navigator, "template", "template", out, progress=False)
+    before, after = summary["evals"][0], summary["evals"][-1]
+    assert before["split"] == "before" and after["iter"] == 14
+    assert after["reward"] > before["reward"] + 0.2, (before, after)
+    logs = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    train_logs = [r for r in logs if r["split"] == "train"]
+    assert len(train_logs) == 14 and all({"clip_frac", "approx_kl", "stopped"} <= set(r) for r in train_logs)
+    saved = json.loads((out / "best" / "config.json").read_text())
+    assert saved["gameplay"]["algorithm"] == "ppo"
+    summary2 = train(_cfg(iters=15, **kw), navigator, "template", "template", out, progress=False)
+    assert summary2["iters"] == 15
+    logs = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert sum(r["split"] == "train" for r in logs) == 15
+
+
+@pytest.mark.parametrize(
+    "setting, words",
+    [
+        ("algorithm=foo", "algorithm must be one of a2c, ppo, not 'foo'"),
+        ("ppo_clip=0", "ppo_clip must be in (0, 1)"),
+        ("gae_lambda=1.5", "gae_lambda must be in [0, 1]"),
+        ("ppo_epochs=0", "ppo_epochs must be >= 1"),
+        ("no_stop_penalty=-1", "no_stop_penalty must be >= 0"),
+        ("train_guide=true", "train_guide: the guide 'template' cannot learn"),
+        ("train_questioner=true", "train_questioner: the questioner 'template' cannot learn"),
+    ],
+)
+def test_bad_config_values_are_one_line_errors(tmp_path, capsys, setting, words):
+    from gameplay.cli import main as cli
+
+    out = tmp_path / "bad"
+    argv = ["train", "gameplay", "--navigator", str(tmp_path / "nav"), "--out", str(out), "--set", setting]
+    assert cli(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err, err
+    assert not out.exists()  # refused before any work
+
+
+def test_shipped_configs_load_and_pass_the_checks():
+    from pathlib import Path
+
+    from agents.config import load_config
+    from agents.finetune.train import _check
+
+    configs = Path(__file__).resolve().parents[3] / "agents" / "configs"
+    names = {"guide": "template", "questioner": "template"}
+    tiny = load_config(GameplayTrainConfig, configs / "gameplay-tiny.yaml")
+    ppo = load_config(GameplayTrainConfig, configs / "gameplay-ppo-tiny.yaml")
+    for cfg in (tiny, ppo):
+        _check(cfg, names)
+    # gameplay-tiny.yaml (the published A2C runs) keeps the env's own reward
+    assert (tiny.algorithm, tiny.no_stop_penalty, tiny.success_reward) == ("a2c", 0.0, 3.0)
+    assert (ppo.algorithm, ppo.no_stop_penalty) == ("ppo", 1.0)

@@ -1,0 +1,110 @@
+"""Ask labels from the navigator's own game-play: teacher rules and counterfactual value."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("transformers")
+
+from agents.asking.labels import (  # noqa: E402
+    RuleRecorder,
+    TeacherRules,
+    counterfactual_rollouts,
+    play_forks,
+    rule_rollouts,
+)
+from agents.asking.policies import NeverAsk  # noqa: E402
+from agents.visitron.model import VisitronConfig, build_model  # noqa: E402
+from agents.visitron.policy import VisitronNavigatorPolicy  # noqa: E402
+
+TINY = dict(
+    hidden_size=32, num_layers=1, num_heads=2, intermediate_size=64, decoder_hidden=32, action_embed=16,
+    max_text_tokens=96, max_tag_tokens=24,
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def navigator():
+    from agents.text import load_tokenizer
+
+    tok = load_tokenizer()
+    torch.manual_seed(0)
+    return VisitronNavigatorPolicy(model=build_model(VisitronConfig(**TINY), tok).eval(), tokenizer=tok)
+
+
+@pytest.fixture(scope="module")
+def games():
+    from scenarios.sets import load_game_set
+
+    return load_game_set("procedural:3:5")
+
+
+FLAT = np.full(4, 0.25)  # entropy ln 4 = 1.386 nats
+SURE = np.array([0.97, 0.01, 0.01, 0.01])
+
+
+@pytest.mark.parametrize(
+    "rules, hist, probs, wrong, fired",
+    [
+        (TeacherRules(), {0: (5, 10.0)}, SURE, True, ["wrong"]),
+        (TeacherRules(), {0: (5, 10.0)}, SURE, False, []),
+        (TeacherRules(wrong=False, regress_k=2), {0: (1, 10.0), 1: (2, 8.0), 2: (3, 11.0)}, SURE, True, ["regress:2"]),
+        (TeacherRules(wrong=False, regress_k=2), {0: (1, 10.0), 1: (2, 8.0), 2: (3, 9.0)}, SURE, True, []),
+        (TeacherRules(wrong=False, regress_k=5), {0: (1, 10.0), 1: (2, 12.0)}, SURE, True, []),
+        (TeacherRules(wrong=False, revisit=True), {0: (1, 9.0), 1: (2, 8.0), 2: (1, 9.0)}, SURE, False, ["revisit"]),
+        (TeacherRules(wrong=False, revisit=True), {0: (1, 9.0), 1: (2, 8.0), 2: (3, 7.0)}, SURE, False, []),
+        (TeacherRules(wrong=False, entropy=1.0), {0: (1, 9.0)}, FLAT, False, ["entropy:1"]),
+        (TeacherRules(wrong=False, entropy=1.0), {0: (1, 9.0)}, SURE, False, []),
+        (TeacherRules(regress_k=1, revisit=True), {0: (1, 8.0), 1: (1, 9.0)}, SURE, True, ["wrong", "regress:1", "revisit"]),
+    ],
+)  # fmt: skip
+def test_each_teacher_rule_fires_on_its_condition(rules, hist, probs, wrong, fired):
+    assert RuleRecorder(rules)._fires(hist, max(hist), probs, wrong) == fired
+
+
+def test_no_rule_is_refused():
+    with pytest.raises(ValueError, match="at least one"):
+        RuleRecorder(TeacherRules(wrong=False))
+
+
+def test_teacher_driver_asks_exactly_at_the_positive_labels(navigator, games):
+    """Driven by the rules themselves, every positive label is a question (ASK is legal at every
+    recorded step, and after a question the step is not decided again)."""
+    from agents.asking.labels import _runner
+
+    rules = TeacherRules(regress_k=1, revisit=True)
+    rec = RuleRecorder(rules)
+    episodes = [(g, 100 + g) for g in range(len(games))]
+    records = _runner(navigator, rec, games, None, 12, 40, 3).run(episodes)
+    assert sum(len(r.ask_steps) for r in records) == sum(rec.y) > 0
+    assert len(rec.y) == len(rec.x) and rec.x[0].shape == (TINY["decoder_hidden"],)
+    steps, fired = rule_rollouts(navigator, games, ["teacher", "never"], rules, max_steps=12, batch_size=3)
+    assert steps.x.shape == (len(steps), TINY["decoder_hidden"]) and steps.value is None
+    assert set(fired) == {"wrong", "regress:1", "revisit"} and sum(fired.values()) >= steps.positives
+
+
+def test_a_fork_asks_once_at_its_step_and_shares_the_past(navigator, games):
+    episodes = [(g, 500 + g) for g in range(3)]
+    forks = {500: 0, 501: 3, 502: 5}
+    with_q, s_yes = play_forks(navigator, games, episodes, forks, NeverAsk(), NeverAsk(), True, max_steps=12)
+    without, s_no = play_forks(navigator, games, episodes, forks, NeverAsk(), NeverAsk(), False, max_steps=12)
+    for (_, seed), a, b in zip(episodes, with_q, without):
+        t = forks[seed]
+        assert b.ask_steps == []
+        if seed in s_no:  # the fork was reached
+            assert a.ask_steps == [t]
+            assert a.trajectory[: t + 1] == b.trajectory[: t + 1]
+            assert torch.allclose(s_yes[seed], s_no[seed])
+    assert s_no, "no fork was reached"
+
+
+def test_counterfactual_labels_are_the_gp_difference(navigator, games):
+    kw = dict(states_per_driver=8, margin=0.25, fork_max=6, max_steps=12, batch_size=4)
+    steps = counterfactual_rollouts(navigator, games, ["never", "every:3"], **kw)
+    again = counterfactual_rollouts(navigator, games, ["never", "every:3"], **kw)
+    assert 0 < len(steps) <= 16 and steps.value is not None
+    assert torch.equal(steps.y, (steps.value > 0.25).float())
+    assert torch.equal(steps.value, again.value) and steps.game == again.game
+    assert all(int(tag.rsplit("/t", 1)[1]) < 6 for tag in steps.game)

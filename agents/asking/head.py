@@ -35,6 +35,8 @@ __all__ = [
     "LearnedAsker",
     "navigator_fingerprint",
     "attended_states",
+    "AskTimer",
+    "TIMING_DIM",
     "save_asker",
     "load_asker",
     "ASKER_FORMAT",
@@ -96,6 +98,41 @@ def attended_states(
             "has none: play with --navigator visitron:DIR (the navigator the head was trained on)"
         )
     return attended(list(observations), None, [int(s) for s in slots])
+
+
+TIMING_DIM = 3
+
+
+def timing_row(step: int, questions: int, last_exchange: int) -> list[float]:
+    """The head's optional dialog-clock inputs: steps since the last exchange (the start counts as one
+    at step -1), questions so far and steps taken, each capped and scaled to about [0, 2]."""
+    return [min(step - last_exchange, 20) / 10.0, min(questions, 20) / 10.0, min(step, 80) / 40.0]
+
+
+class AskTimer:
+    """The dialog clock of each slot, for heads trained with ``timing_features``: what the navigator
+    itself knows (no privileged fact). It must see every decision where ASK is legal: it infers that an
+    exchange happened at the previous decision from the game's question count (``obs["state"][1]``)."""
+
+    def __init__(self) -> None:
+        self._slots: dict[int, tuple[int, int, int]] = {}  # slot -> (step, questions, last exchange step)
+
+    def reset(self, slots: Sequence[int] | None = None) -> None:
+        if slots is None:
+            self._slots.clear()
+        for s in slots or ():
+            self._slots.pop(int(s), None)
+
+    def features(self, observations: Sequence[Mapping[str, Any]], slots: Sequence[int]) -> torch.Tensor:
+        """(B, TIMING_DIM) clock inputs at this decision (and the clocks advanced to it)."""
+        rows = []
+        for obs, slot in zip(observations, slots):
+            step, questions = int(obs["state"][0]), int(obs["state"][1])
+            prev = self._slots.get(int(slot))
+            last = -1 if prev is None else (prev[0] if questions > prev[1] else prev[2])
+            self._slots[int(slot)] = (step, questions, last)
+            rows.append(timing_row(step, questions, last))
+        return torch.tensor(rows, dtype=torch.float32).reshape(len(rows), TIMING_DIM)
 
 
 # ----------------------------------------------------------------------------- checkpoints
@@ -162,9 +199,12 @@ class LearnedAsker:
         if not 0.0 <= self.threshold <= 1.0:
             raise ScenarioError(f"learned asker: threshold must be in [0, 1], got {self.threshold}")
         self._checked: weakref.WeakSet[nn.Module] = weakref.WeakSet()
+        self.timer = AskTimer() if self.info.get("timing_features") else None
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
-        """Nothing to reset: the per-episode state is the navigator's."""
+        """Restart the dialog clocks of these slots (the rest of the per-episode state is the navigator's)."""
+        if self.timer is not None:
+            self.timer.reset(list(range(len(seeds))) if slots is None else slots)
 
     def check_navigator(self, navigator: Any) -> None:
         """Raise :class:`AskerNavigatorMismatch` unless ``navigator`` is the one the head was trained on."""
@@ -182,7 +222,8 @@ class LearnedAsker:
                 "reads its decoder state; this navigator has other weights: play with "
                 f"--navigator visitron:{self.info['navigator']}"
             )
-        if getattr(model.config, "decoder_hidden", self.head.in_dim) != self.head.in_dim:
+        extra = TIMING_DIM if self.timer is not None else 0
+        if getattr(model.config, "decoder_hidden", self.head.in_dim - extra) + extra != self.head.in_dim:
             raise AskerNavigatorMismatch(
                 f"{self.what} {self.checkpoint}: decoder size differs from the head's"
             )
@@ -197,6 +238,8 @@ class LearnedAsker:
             return np.zeros(0)
         self.check_navigator(navigator)
         att, _ = attended_states(navigator, observations, slots)
+        if self.timer is not None:
+            att = torch.cat([att, self.timer.features(observations, slots)], dim=1)
         return torch.sigmoid(self.head(att)).numpy().astype(np.float64)
 
     def should_ask(

@@ -94,3 +94,4 @@ class RLAsker(LearnedAsker):
             )
         self.info = {"navigator": self.checkpoint, "navigator_fingerprint": navigator_fingerprint(own)}
         self._checked: weakref.WeakSet[nn.Module] = weakref.WeakSet()
+        self.timer = None  # the RL logit reads the attended state alone

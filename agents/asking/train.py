@@ -34,7 +34,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.asking.head import AskerHead, navigator_fingerprint, save_asker
+from agents.asking.head import TIMING_DIM, AskerHead, navigator_fingerprint, save_asker
 from agents.asking.labels import LabelledSteps, TeacherRules, counterfactual_rollouts, rule_rollouts
 from agents.checkpoints import resolve_checkpoint
 from agents.config import config_to_dict, describe_config, load_config
@@ -105,6 +105,9 @@ houses join the validation rollouts"
     "navigation steps per rollout episode (general game-play)"
     max_turns: int = 20
     "question exchanges per rollout episode"
+    timing_features: bool = False
+    "the head also reads the dialog clock (steps since the last exchange, questions so far, steps taken: \
+facts the navigator has), not only the navigator's attended state"
     pos_weight: float = 0.0
     "BCE weight of the positives; 0 = per source, negatives / positives (class-balanced)"
     epochs: int = 60
@@ -135,14 +138,18 @@ def visible_dialog(game: Game, t: int, after_asking: bool = False) -> str:
 
 
 @torch.no_grad()
-def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) -> LabelledSteps:
+def replay_human(
+    model: Any, tokenizer: Any, sim: Any, games: Sequence[Game], timing: bool = False
+) -> LabelledSteps:
     """Walk the frozen navigator along each game's human trajectory; one labelled step per node but the
     last (label 1 = the human asked there, :func:`scenarios.datasets.asking_labels`).
 
     The encoder is rerun when the visible dialog changes (with the panorama and tags of that node), the
     decoder state starts from the first encoding's [CLS] and advances with the human's moves, exactly as
-    :class:`agents.visitron.policy.VisitronNavigatorPolicy` does in play.
+    :class:`agents.visitron.policy.VisitronNavigatorPolicy` does in play. With ``timing`` each step also
+    gets the dialog clock (:func:`agents.asking.head.timing_row`) of the human dialog before it.
     """
+    from agents.asking.head import TIMING_DIM, timing_row
     from agents.visitron.data import NavExample, encoder_batch, encoder_inputs, teacher_toward
     from agents.visitron.features import featurize_steps, new_memories, visited_flags
     from agents.visitron.model import DecoderState
@@ -189,7 +196,12 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
                         state = model.init_state(enc)
                 out = model.decode_step(ctx, cmask, step, state)
                 if not after:
-                    xs.append(out.attended[0].float())
+                    x = out.attended[0].float()
+                    if timing:
+                        asked = [k for k in game.ask_nodes if k < t]
+                        clock = timing_row(t, len(asked), max(asked, default=-1))
+                        x = torch.cat([x, torch.tensor(clock, dtype=torch.float32)])
+                    xs.append(x)
                     ys.append(labels[t])
                     gids.append(game.game_id)
             a = teacher_toward(st, g.idx(path[t + 1]))
@@ -198,7 +210,7 @@ def replay_human(model: Any, tokenizer: Any, sim: Any, games: Sequence[Game]) ->
                 mems[0].moved(obs, a)
             st.apply(a)
     if not xs:
-        return LabelledSteps.empty(cfg.decoder_hidden)
+        return LabelledSteps.empty(cfg.decoder_hidden + (TIMING_DIM if timing else 0))
     return LabelledSteps(torch.stack(xs), torch.tensor(ys, dtype=torch.float32), gids)
 
 
@@ -338,14 +350,18 @@ def _extract(
     train_g, val_g = reconstruct_games(tr, path=ndh_path), reconstruct_games(va, path=ndh_path)
     scenes = load_scenes(data_dir, [g.scan for g in train_g + val_g])
     sim = Simulator(scenes, feats)
-    dim = int(model.config.decoder_hidden)
+    dim = int(model.config.decoder_hidden) + (TIMING_DIM if cfg.timing_features else 0)
+    timing = cfg.timing_features
     steps = {
-        "human": replay_human(model, tokenizer, sim, train_g) if cfg.human else LabelledSteps.empty(dim),
-        "human_val": replay_human(model, tokenizer, sim, val_g),
+        "human": replay_human(model, tokenizer, sim, train_g, timing)
+        if cfg.human
+        else LabelledSteps.empty(dim),
+        "human_val": replay_human(model, tokenizer, sim, val_g, timing),
     }
     policy = VisitronNavigatorPolicy(model=model, tokenizer=tokenizer)
     train_sets, val_sets = _rollout_sets(cfg, nav_info, data_dir, sim, train_g, val_g)
     roll = dict(seed=cfg.seed, max_steps=cfg.max_steps, max_turns=cfg.max_turns, batch_size=cfg.rollout_batch)
+    roll["timing"] = timing
     drivers = [d.strip() for d in cfg.oracle_drivers.split(",") if d.strip()]
     for key, sets in (("oracle", train_sets), ("oracle_val", val_sets)):
         on = cfg.oracle_weight > 0 or key == "oracle_val"
@@ -373,7 +389,7 @@ def _cached_steps(
 ) -> dict[str, LabelledSteps]:
     """``extract()``, cached in ``OUT/steps.pt`` under the navigator's fingerprint and the data fields."""
     cfg_dict = config_to_dict(cfg)
-    prefixes = ("oracle_", "rule_", "counterfactual_", "ndh", "max_", "seed", "human")
+    prefixes = ("oracle_", "rule_", "counterfactual_", "ndh", "max_", "seed", "human", "timing_")
     data_keys = [k for k in cfg_dict if k.startswith(prefixes) and not k.endswith("_weight")]
     cache_key = {"navigator_fingerprint": fingerprint, **{k: cfg_dict[k] for k in data_keys}}
     needed = [cfg.oracle_weight > 0, cfg.counterfactual_weight > 0]  # the weights only gate rollouts
@@ -485,6 +501,7 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
         "navigator": str(nav_dir),
         "navigator_fingerprint": fingerprint,
         "threshold": cfg.threshold,
+        "timing_features": cfg.timing_features,
         "train_config": config_to_dict(cfg),
         "steps": counts,
         "best_epoch": best_epoch,

@@ -108,3 +108,32 @@ def test_counterfactual_labels_are_the_gp_difference(navigator, games):
     assert torch.equal(steps.y, (steps.value > 0.25).float())
     assert torch.equal(steps.value, again.value) and steps.game == again.game
     assert all(int(tag.rsplit("/t", 1)[1]) < 6 for tag in steps.game)
+
+
+def _obs(step: int, questions: int) -> dict:
+    return {"state": np.array([step, questions, 0.0, 0.0], dtype=np.float32)}
+
+
+def test_ask_timer_counts_steps_since_the_last_exchange_per_slot():
+    from agents.asking.head import AskTimer, timing_row
+
+    timer = AskTimer()
+    # slot 0 asks at step 0 and at step 2; slot 1 never asks
+    seq = [(0, 0), (1, 1), (2, 1), (3, 2), (4, 2)]
+    got = [timer.features([_obs(t, q), _obs(t, 0)], [0, 1]) for t, q in seq]
+    assert [round(float(g[0, 0]) * 10) for g in got] == [1, 1, 2, 1, 2]  # since: start counts as step -1
+    assert [round(float(g[1, 0]) * 10) for g in got] == [1, 2, 3, 4, 5]
+    assert torch.allclose(got[3][0], torch.tensor(timing_row(3, 2, 2)))
+    timer.reset([0])
+    assert round(float(timer.features([_obs(0, 0)], [0])[0, 0]) * 10) == 1
+
+
+def test_timing_labels_append_the_clock(navigator, games):
+    rules = TeacherRules()
+    steps, _ = rule_rollouts(navigator, games, ["every:3"], rules, max_steps=10, batch_size=4, timing=True)
+    d = TINY["decoder_hidden"]
+    assert steps.x.shape[1] == d + 3
+    since = (steps.x[:, d] * 10).round()
+    assert since.min() >= 1 and since.max() <= 3  # every:3 asks at steps 0, 3, 6, ...
+    kw = dict(states_per_driver=4, fork_max=5, max_steps=10, batch_size=4, timing=True)
+    assert counterfactual_rollouts(navigator, games, ["never"], **kw).x.shape[1] == d + 3

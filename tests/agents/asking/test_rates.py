@@ -1,0 +1,39 @@
+"""GP at fixed rates of questions: interpolation of each family's curve and the paired gap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.asking import rates
+
+
+def test_point_names_drop_the_checkpoint_path():
+    assert rates.point_name("learned:runs/a-s0:0.55") == "learned:0.55"
+    assert rates.point_name("learned:runs/a-s1") == "learned:0.5"
+    assert rates.point_name("learned:runs/a,budget=2") == "learned:0.5,budget=2"
+    assert rates.point_name("every:4") == "every:4" and rates.point_name("never") == "never"
+
+
+def _table(monkeypatch, gp, q):
+    games = [f"g{i}" for i in range(len(next(iter(gp.values()))))]
+    arrays = ({k: np.array(v, float) for k, v in gp.items()}, {k: np.array(v, float) for k, v in q.items()})
+    monkeypatch.setattr(rates, "game_table", lambda dirs: (games, *arrays))
+
+
+def test_gaps_interpolate_both_curves_through_never(monkeypatch):
+    # never: 0 q, 10 m; every:4: 4 q, 20 m; learned:0.5: 2 q, 18 m (every's line at 2 q: 15 m)
+    gp = {"never": [10, 10], "every:4": [20, 20], "learned:0.5": [18, 18], "every:2,budget=1": [0, 0]}
+    q = {"never": [0, 0], "every:4": [4, 4], "learned:0.5": [2, 2], "every:2,budget=1": [1, 1]}
+    _table(monkeypatch, gp, q)
+    rows = rates.rate_gaps(["a"], rates=(1, 2, 3, 5), n_resamples=50)
+    assert [r["every"] for r in rows[:3]] == [12.5, 15.0, 17.5]
+    assert [r["learned"] for r in rows[:2]] == [14.0, 18.0]
+    assert rows[1]["diff"] == 3.0 and rows[1]["lo"] == rows[1]["hi"] == 3.0  # identical games: no spread
+    assert np.isnan(rows[2]["learned"]) and np.isnan(rows[3]["every"])  # outside a curve's range
+
+
+def test_a_family_without_points_is_an_error(monkeypatch):
+    _table(monkeypatch, {"never": [1.0], "every:4": [2.0]}, {"never": [0.0], "every:4": [4.0]})
+    with pytest.raises(ValueError, match="learned"):
+        rates.rate_gaps(["a"])

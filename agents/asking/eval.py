@@ -98,11 +98,9 @@ def compare_policies(
 ) -> list[dict[str, Any]]:
     """Play every game of ``games`` once per asking policy in general game-play, with the same navigator,
     guide, questioner and episode seeds; one row of mean metrics per policy."""
-    from agents.asking.policies import AskingNavigator
+    from agents.asking.labels import asking_runner
     from agents.visitron.policy import VisitronNavigatorPolicy
     from gameplay.commands.play import episode_list, summarise
-    from gameplay.env import raw_env
-    from gameplay.play import BatchRunner
     from gameplay.policy import resolve
     from scenarios.sets import load_game_set
 
@@ -118,25 +116,18 @@ def compare_policies(
     rows = []
     for spec in policies:
         t0 = time.time()
-        lineup = {
-            "navigator": AskingNavigator(nav, resolve("asking", spec)),
-            "questioner": resolve("questioner", questioner),
-            "guide": resolve("guide", guide),
-        }
-
-        def make_env() -> Any:
-            return raw_env(
-                games=gs,
-                features=feats,
-                mode="general",
-                action_space="viewpoint",
-                max_steps=max_steps,
-                max_turns=max_turns,
-            )
-
-        records = BatchRunner(make_env, lineup, batch_size=max(1, min(batch_size, len(episodes)))).run(
-            episodes
+        runner = asking_runner(
+            nav,
+            resolve("asking", spec),
+            gs,
+            feats,
+            max_steps,
+            max_turns,
+            min(batch_size, len(episodes)),
+            guide=resolve("guide", guide),
+            questioner=resolve("questioner", questioner),
         )
+        records = runner.run(episodes)
         row = {"policy": spec, **{k: round(v, 4) for k, v in summarise(records).items()}}
         row["seconds"] = round(time.time() - t0, 1)
         rows.append(row)

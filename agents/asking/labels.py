@@ -37,6 +37,7 @@ __all__ = [
     "TeacherRules",
     "RuleRecorder",
     "rule_rollouts",
+    "asking_runner",
     "play_forks",
     "counterfactual_rollouts",
     "LabelledSteps",
@@ -169,9 +170,19 @@ class RuleRecorder:
         return list(self.driver.should_ask(observations, infos, slots, navigator))
 
 
-def _runner(
-    navigator: Any, asker: Any, games: Any, features: Any, max_steps: int, max_turns: int, batch: int
-):
+def asking_runner(
+    navigator: Any,
+    asker: Any,
+    games: Any,
+    features: Any,
+    max_steps: int,
+    max_turns: int,
+    batch: int,
+    guide: Any = None,
+    questioner: Any = None,
+) -> Any:
+    """A :class:`~gameplay.play.BatchRunner` of general game-play (viewpoint actions) on ``games``:
+    ``navigator`` asking when ``asker`` says so, with ``guide`` and ``questioner`` (template by default)."""
     from agents.asking.policies import AskingNavigator
     from agents.scripted.guide import TemplateGuide
     from agents.scripted.questioner import TemplateQuestioner
@@ -180,8 +191,8 @@ def _runner(
 
     lineup = {
         "navigator": AskingNavigator(navigator, asker),
-        "questioner": TemplateQuestioner(),
-        "guide": TemplateGuide(),
+        "questioner": TemplateQuestioner() if questioner is None else questioner,
+        "guide": TemplateGuide() if guide is None else guide,
     }
 
     def make_env() -> Any:
@@ -220,7 +231,7 @@ def rule_rollouts(
     for d, spec in enumerate(drivers):
         rec = RuleRecorder(rules, None if spec == "teacher" else resolve("asking", spec), timing)
         episodes = [(g, (seed + 7919 * d) * 1_000_003 + g) for g in range(len(games))]
-        runner = _runner(
+        runner = asking_runner(
             navigator, rec, games, features, max_steps, max_turns, min(batch_size, len(episodes))
         )
         runner.run(episodes)
@@ -311,7 +322,7 @@ def play_forks(
     each reached fork, by seed."""
     fork = _Fork(before, after, forks, ask, timing)
     batch = max(1, min(batch_size, len(episodes)))
-    records = _runner(navigator, fork, games, features, max_steps, max_turns, batch).run(episodes)
+    records = asking_runner(navigator, fork, games, features, max_steps, max_turns, batch).run(episodes)
     return records, fork.states
 
 

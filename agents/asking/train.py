@@ -287,16 +287,21 @@ def _splits(cfg: AskerTrainConfig, nav_info: Mapping[str, Any], data_dir: Path):
     """(ndh path, train, val, test instances) split by house as the navigator's training run did."""
     from agents.visitron.train import split_ndh
 
+    ndh, fractions = _split_args(cfg, nav_info)
+    path = data_dir / ndh
+    tr, va, te = split_ndh(path, *fractions)
+    return path, tr, va, te
+
+
+def _split_args(cfg: AskerTrainConfig, nav_info: Mapping[str, Any]) -> tuple[str, tuple[float, float, int]]:
+    """(NDH file, (test_fraction, val_fraction, split_seed)) of the navigator's house split."""
     tc = nav_info.get("train_config") or {}
     ndh = cfg.ndh or tc.get("ndh") or "ndh/val_seen.json"
-    path = data_dir / ndh
-    tr, va, te = split_ndh(
-        path,
+    return ndh, (
         float(tc.get("test_fraction", 0.33)),
         float(tc.get("val_fraction", 0.15)),
         int(tc.get("split_seed", 0)),
     )
-    return path, tr, va, te
 
 
 def _rollout_sets(
@@ -317,14 +322,8 @@ def _rollout_sets(
     if cfg.oracle_ndh_train:
         train.append(ndh("ndh-train", train_g))
     if cfg.oracle_cvdn_train:
-        tc = nav_info.get("train_config") or {}
-        split = house_split(
-            data_dir,
-            cfg.ndh or tc.get("ndh") or "ndh/val_seen.json",
-            float(tc.get("test_fraction", 0.33)),
-            float(tc.get("val_fraction", 0.15)),
-            int(tc.get("split_seed", 0)),
-        )
+        ndh, fractions = _split_args(cfg, nav_info)
+        split = house_split(data_dir, ndh, *fractions)
         train.append((load_game_set(cvdn_spec(split.train), str(data_dir)), None))
         if split.val:
             val.append((load_game_set(cvdn_spec(split.val), str(data_dir)), None))
@@ -477,7 +476,7 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
         [
             (steps["human"], human_share),
             (steps["oracle"], cfg.oracle_weight),
-            (steps.get("counterfactual", LabelledSteps.empty(0)), cf_share),
+            (steps["counterfactual"], cf_share),
         ],
     )
     if train_xyw is None:
@@ -488,7 +487,7 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
         [
             (steps["human_val"], human_share),
             (steps["oracle_val"], cfg.oracle_weight),
-            (steps.get("counterfactual_val", LabelledSteps.empty(0)), cf_share),
+            (steps["counterfactual_val"], cf_share),
         ],
     )
     head, history = _fit(cfg, train_xyw, val_xyw or (x[:0], y[:0], w[:0]))

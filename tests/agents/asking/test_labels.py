@@ -72,12 +72,12 @@ def test_no_rule_is_refused():
 def test_teacher_driver_asks_exactly_at_the_positive_labels(navigator, games):
     """Driven by the rules themselves, every positive label is a question (ASK is legal at every
     recorded step, and after a question the step is not decided again)."""
-    from agents.asking.labels import _runner
+    from agents.asking.labels import asking_runner
 
     rules = TeacherRules(regress_k=1, revisit=True)
     rec = RuleRecorder(rules)
     episodes = [(g, 100 + g) for g in range(len(games))]
-    records = _runner(navigator, rec, games, None, 12, 40, 3).run(episodes)
+    records = asking_runner(navigator, rec, games, None, 12, 40, 3).run(episodes)
     assert sum(len(r.ask_steps) for r in records) == sum(rec.y) > 0
     assert len(rec.y) == len(rec.x) and rec.x[0].shape == (TINY["decoder_hidden"],)
     steps, fired = rule_rollouts(navigator, games, ["teacher", "never"], rules, max_steps=12, batch_size=3)

@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.asking.head import load_asker, navigator_fingerprint
+from agents.asking.head import HeadInputs, load_asker, navigator_fingerprint
 from agents.asking.train import head_metrics, load_navigator, navigator_info, replay_human
 from scenarios.errors import ScenarioError
 
@@ -55,7 +55,7 @@ def evaluate(
         path = data_dir / ndh
     games = reconstruct_games(read_ndh(path), path=path)
     sim = Simulator(load_scenes(data_dir, [g.scan for g in games]), feats)
-    steps = replay_human(model, tokenizer, sim, games)
+    steps = replay_human(model, tokenizer, sim, games, HeadInputs.of(info))  # what this head reads
     thr = float(info.get("threshold", 0.5)) if threshold is None else float(threshold)
     m = head_metrics(head, steps, thr)
     return {

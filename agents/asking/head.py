@@ -37,6 +37,9 @@ __all__ = [
     "attended_states",
     "AskTimer",
     "TIMING_DIM",
+    "UNCERTAINTY_DIM",
+    "uncertainty_rows",
+    "HeadInputs",
     "save_asker",
     "load_asker",
     "ASKER_FORMAT",
@@ -135,6 +138,67 @@ class AskTimer:
         return torch.tensor(rows, dtype=torch.float32).reshape(len(rows), TIMING_DIM)
 
 
+UNCERTAINTY_DIM = 2
+
+
+def uncertainty_rows(probs: np.ndarray | torch.Tensor) -> torch.Tensor:
+    """(B, UNCERTAINTY_DIM) the head's optional uncertainty inputs from the navigator's action
+    probabilities (B, A): the entropy in nats (halved, about [0, 2]), what ``uncertainty:T`` thresholds,
+    and the top probability."""
+    p = torch.as_tensor(np.asarray(probs, dtype=np.float64)).reshape(len(probs), -1)
+    ent = -(p * torch.log(p.clamp_min(1e-12))).sum(dim=1)
+    return torch.stack([ent / 2.0, p.max(dim=1).values], dim=1).float()
+
+
+class HeadInputs:
+    """What the head reads beside the attended state h~ (D): the dialog clock (``timing``, kept per slot
+    by an :class:`AskTimer`) and the navigator's uncertainty (``uncertainty``, :func:`uncertainty_rows`).
+    ``clock`` must see every decision where ASK is legal; ``assemble`` joins the parts, in that order."""
+
+    def __init__(self, timing: bool = False, uncertainty: bool = False):
+        self.timing, self.uncertainty = bool(timing), bool(uncertainty)
+        self.timer = AskTimer() if self.timing else None
+
+    @classmethod
+    def of(cls, info: Mapping[str, Any]) -> HeadInputs:
+        """The inputs of a head from its ``asker.json`` (or a config dict with the same keys)."""
+        return cls(bool(info.get("timing_features")), bool(info.get("uncertainty_features")))
+
+    @property
+    def extra(self) -> int:
+        """Input width beside h~."""
+        return (TIMING_DIM if self.timing else 0) + (UNCERTAINTY_DIM if self.uncertainty else 0)
+
+    def reset(self, slots: Sequence[int]) -> None:
+        """Restart the clocks of these slots."""
+        if self.timer is not None:
+            self.timer.reset(slots)
+
+    def clock(self, observations: Sequence[Mapping[str, Any]], slots: Sequence[int]) -> torch.Tensor | None:
+        """(B, TIMING_DIM) the clocks at this decision (advanced to it), or None without ``timing``."""
+        return None if self.timer is None else self.timer.features(observations, slots)
+
+    def assemble(self, att: torch.Tensor, probs: np.ndarray, clock: torch.Tensor | None) -> torch.Tensor:
+        """(B, D + extra) the head's input rows from h~ (B, D), the action probabilities (B, A) and the
+        clock rows of the same decisions."""
+        parts = [att]
+        if clock is not None:
+            parts.append(clock)
+        if self.uncertainty:
+            parts.append(uncertainty_rows(probs))
+        return torch.cat(parts, dim=1) if len(parts) > 1 else att
+
+    def __call__(
+        self,
+        att: torch.Tensor,
+        probs: np.ndarray,
+        observations: Sequence[Mapping[str, Any]],
+        slots: Sequence[int],
+    ) -> torch.Tensor:
+        """``assemble`` with the clocks advanced to this decision."""
+        return self.assemble(att, probs, self.clock(observations, slots))
+
+
 # ----------------------------------------------------------------------------- checkpoints
 def save_asker(head: AskerHead, path: str | Path, info: Mapping[str, Any]) -> Path:
     """Write ``asker.safetensors`` and ``asker.json`` (``info`` must name the navigator and its fingerprint)."""
@@ -199,12 +263,11 @@ class LearnedAsker:
         if not 0.0 <= self.threshold <= 1.0:
             raise ScenarioError(f"learned asker: threshold must be in [0, 1], got {self.threshold}")
         self._checked: weakref.WeakSet[nn.Module] = weakref.WeakSet()
-        self.timer = AskTimer() if self.info.get("timing_features") else None
+        self.inputs = HeadInputs.of(self.info)
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         """Restart the dialog clocks of these slots (the rest of the per-episode state is the navigator's)."""
-        if self.timer is not None:
-            self.timer.reset(list(range(len(seeds))) if slots is None else slots)
+        self.inputs.reset(list(range(len(seeds))) if slots is None else slots)
 
     def check_navigator(self, navigator: Any) -> None:
         """Raise :class:`AskerNavigatorMismatch` unless ``navigator`` is the one the head was trained on."""
@@ -222,7 +285,7 @@ class LearnedAsker:
                 "reads its decoder state; this navigator has other weights: play with "
                 f"--navigator visitron:{self.info['navigator']}"
             )
-        extra = TIMING_DIM if self.timer is not None else 0
+        extra = self.inputs.extra
         if getattr(model.config, "decoder_hidden", self.head.in_dim - extra) + extra != self.head.in_dim:
             raise AskerNavigatorMismatch(
                 f"{self.what} {self.checkpoint}: decoder size differs from the head's"
@@ -237,10 +300,10 @@ class LearnedAsker:
         if not observations:
             return np.zeros(0)
         self.check_navigator(navigator)
-        att, _ = attended_states(navigator, observations, slots)
-        if self.timer is not None:
-            att = torch.cat([att, self.timer.features(observations, slots)], dim=1)
-        return torch.sigmoid(self.head(att)).numpy().astype(np.float64)
+        att, probs = attended_states(navigator, observations, slots)
+        return (
+            torch.sigmoid(self.head(self.inputs(att, probs, observations, slots))).numpy().astype(np.float64)
+        )
 
     def should_ask(
         self,

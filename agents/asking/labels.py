@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.asking.head import AskTimer, attended_states
+from agents.asking.head import HeadInputs, attended_states
 from agents.asking.policies import entropy
 
 __all__ = [
@@ -105,7 +105,7 @@ class RuleRecorder:
     """An asking policy that records, at each step where the navigator may ask, its attended decoder state
     and the teacher-rule label, then lets ``driver`` decide (``driver=None``: ask when the label is 1)."""
 
-    def __init__(self, rules: TeacherRules, driver: Any = None, timing: bool = False):
+    def __init__(self, rules: TeacherRules, driver: Any = None, inputs: HeadInputs | None = None):
         if not rules.names():
             raise ValueError("teacher rules: enable at least one (wrong, regress_k, revisit, entropy)")
         self.rules = rules
@@ -114,14 +114,13 @@ class RuleRecorder:
         self.y: list[int] = []
         self.fired: dict[str, int] = {n: 0 for n in rules.names()}
         self._hist: dict[int, dict[int, tuple[int, float]]] = {}  # slot -> step -> (node, distance)
-        self.timer = AskTimer() if timing else None
+        self.inputs = inputs or HeadInputs()
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         slots = list(range(len(seeds))) if slots is None else list(slots)
         for s in slots:
             self._hist[int(s)] = {}
-        if self.timer is not None:
-            self.timer.reset(slots)
+        self.inputs.reset(slots)
         if self.driver is not None:
             self.driver.reset(seeds, slots)
 
@@ -152,8 +151,7 @@ class RuleRecorder:
         navigator: Any,
     ) -> list[bool]:
         att, probs = attended_states(navigator, observations, slots)
-        if self.timer is not None:
-            att = torch.cat([att, self.timer.features(observations, slots)], dim=1)
+        att = self.inputs(att, probs, observations, slots)
         labels = []
         for i, (obs, info) in enumerate(zip(observations, infos)):
             hist = self._hist.setdefault(int(slots[i]), {})
@@ -220,16 +218,18 @@ def rule_rollouts(
     batch_size: int = 16,
     features: Any = None,
     timing: bool = False,
+    uncertainty: bool = False,
 ) -> tuple[LabelledSteps, dict[str, int]]:
     """Teacher-rule labels from general game-play of ``navigator`` (a VisitronNavigatorPolicy) on every
     game of ``games``, once per driver (an asking-policy spec, or ``teacher``: the rules drive).
-    Returns the labelled steps (with the dialog clock appended with ``timing``) and how often each rule
-    fired."""
+    Returns the labelled steps (h~, then the dialog clock with ``timing`` and the navigator's uncertainty
+    with ``uncertainty``: :class:`~agents.asking.head.HeadInputs`) and how often each rule fired."""
     from gameplay.policy import resolve
 
     xs, ys, tags, fired = [], [], [], {n: 0 for n in rules.names()}
     for d, spec in enumerate(drivers):
-        rec = RuleRecorder(rules, None if spec == "teacher" else resolve("asking", spec), timing)
+        inputs = HeadInputs(timing, uncertainty)
+        rec = RuleRecorder(rules, None if spec == "teacher" else resolve("asking", spec), inputs)
         episodes = [(g, (seed + 7919 * d) * 1_000_003 + g) for g in range(len(games))]
         runner = asking_runner(
             navigator, rec, games, features, max_steps, max_turns, min(batch_size, len(episodes))
@@ -240,13 +240,13 @@ def rule_rollouts(
         tags += [f"{games.spec}/{spec}"] * len(rec.y)
         for k, v in rec.fired.items():
             fired[k] += v
-    return _labelled(xs, ys, tags, navigator), fired
+    return _labelled(xs, ys, tags, navigator, HeadInputs(timing, uncertainty)), fired
 
 
 def _labelled(
-    xs: list, ys: list, tags: list[str], navigator: Any, values: list | None = None
+    xs: list, ys: list, tags: list[str], navigator: Any, inputs: HeadInputs, values: list | None = None
 ) -> LabelledSteps:
-    dim = int(navigator.model.config.decoder_hidden)
+    dim = int(navigator.model.config.decoder_hidden) + inputs.extra
     x = torch.stack(xs) if xs else torch.zeros((0, dim))
     v = None if values is None else torch.tensor(values, dtype=torch.float32)
     return LabelledSteps(x, torch.tensor(ys, dtype=torch.float32), tags, v)
@@ -256,11 +256,13 @@ class _Fork:
     """Asks as ``before`` until the fork step of its episode, then (once) asks or not at the fork, then
     asks as ``after``. Records the attended state at the fork. Episodes are told apart by their seed."""
 
-    def __init__(self, before: Any, after: Any, forks: Mapping[int, int], ask: bool, timing: bool = False):
+    def __init__(
+        self, before: Any, after: Any, forks: Mapping[int, int], ask: bool, inputs: HeadInputs | None = None
+    ):
         self.before, self.after, self.forks, self.ask = before, after, forks, ask
         self.states: dict[int, torch.Tensor] = {}  # seed -> attended state at the fork
         self._seed: dict[int, int] = {}
-        self.timer = AskTimer() if timing else None
+        self.inputs = inputs or HeadInputs()
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         slots = list(range(len(seeds))) if slots is None else list(slots)
@@ -268,21 +270,19 @@ class _Fork:
             self._seed[int(s)] = int(sd)
         self.before.reset(seeds, slots)
         self.after.reset(seeds, slots)
-        if self.timer is not None:
-            self.timer.reset(slots)
+        self.inputs.reset(slots)
 
     def should_ask(self, observations, infos, slots, navigator) -> list[bool]:  # noqa: ANN001
         out = [False] * len(observations)
-        clock = self.timer.features(observations, slots) if self.timer is not None else None  # every call
+        clock = self.inputs.clock(observations, slots)  # at every call
         groups: dict[str, list[int]] = {"before": [], "after": [], "fork": []}
         for i, obs in enumerate(observations):
             t, fork = _step_of(obs), self.forks[self._seed[int(slots[i])]]
             groups["before" if t < fork else ("fork" if t == fork else "after")].append(i)
         if groups["fork"]:
             idx = groups["fork"]
-            att, _ = attended_states(navigator, [observations[i] for i in idx], [slots[i] for i in idx])
-            if clock is not None:
-                att = torch.cat([att, clock[idx]], dim=1)
+            att, probs = attended_states(navigator, [observations[i] for i in idx], [slots[i] for i in idx])
+            att = self.inputs.assemble(att, probs, None if clock is None else clock[idx])
             for k, i in enumerate(idx):
                 seed = self._seed[int(slots[i])]
                 if seed not in self.states:  # the first decision at the fork step (before any exchange)
@@ -316,11 +316,12 @@ def play_forks(
     max_turns: int = 20,
     batch_size: int = 16,
     timing: bool = False,
+    uncertainty: bool = False,
 ) -> tuple[list[Any], dict[int, torch.Tensor]]:
     """Play each (game, seed) episode asking as ``before`` until its fork step ``forks[seed]``, there
     asking (``ask``) or not, then as ``after``. Returns the records (in order) and the attended state at
     each reached fork, by seed."""
-    fork = _Fork(before, after, forks, ask, timing)
+    fork = _Fork(before, after, forks, ask, HeadInputs(timing, uncertainty))
     batch = max(1, min(batch_size, len(episodes)))
     records = asking_runner(navigator, fork, games, features, max_steps, max_turns, batch).run(episodes)
     return records, fork.states
@@ -341,6 +342,7 @@ def counterfactual_rollouts(
     batch_size: int = 16,
     features: Any = None,
     timing: bool = False,
+    uncertainty: bool = False,
 ) -> LabelledSteps:
     """Value-of-asking labels: for ``states_per_driver`` (game, seed, fork step) draws per driver, play on
     with and without an exchange at the fork (same seed), then ``after``; value = GP(ask) - GP(no ask),
@@ -348,7 +350,8 @@ def counterfactual_rollouts(
     dropped."""
     from gameplay.policy import resolve
 
-    rules = dict(max_steps=max_steps, max_turns=max_turns, batch_size=batch_size, timing=timing)
+    rules = dict(max_steps=max_steps, max_turns=max_turns, batch_size=batch_size)
+    rules.update(timing=timing, uncertainty=uncertainty)
     xs, ys, values, tags = [], [], [], []
     for d, spec in enumerate(drivers):
         rng = np.random.default_rng([seed, d, 4243])
@@ -369,4 +372,4 @@ def counterfactual_rollouts(
                 ys.append(int(v > margin))
                 values.append(v)
                 tags.append(f"{games.spec}/{spec}/t{forks[s]}")
-    return _labelled(xs, ys, tags, navigator, values)
+    return _labelled(xs, ys, tags, navigator, HeadInputs(timing, uncertainty), values)

@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from agents.asking.head import LearnedAsker, navigator_fingerprint
+from agents.asking.head import HeadInputs, LearnedAsker, navigator_fingerprint
 from agents.checkpoints import resolve_checkpoint
 from agents.finetune.train import HEADS_FILE
 from scenarios.errors import ScenarioError
@@ -94,4 +94,4 @@ class RLAsker(LearnedAsker):
             )
         self.info = {"navigator": self.checkpoint, "navigator_fingerprint": navigator_fingerprint(own)}
         self._checked: weakref.WeakSet[nn.Module] = weakref.WeakSet()
-        self.timer = None  # the RL logit reads the attended state alone
+        self.inputs = HeadInputs()  # the RL logit reads the attended state alone

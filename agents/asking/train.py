@@ -34,7 +34,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.asking.head import TIMING_DIM, AskerHead, navigator_fingerprint, save_asker
+from agents.asking.head import AskerHead, HeadInputs, navigator_fingerprint, save_asker
 from agents.asking.labels import LabelledSteps, TeacherRules, counterfactual_rollouts, rule_rollouts
 from agents.checkpoints import resolve_checkpoint
 from agents.config import config_to_dict, describe_config, load_config
@@ -108,6 +108,9 @@ houses join the validation rollouts"
     timing_features: bool = False
     "the head also reads the dialog clock (steps since the last exchange, questions so far, steps taken: \
 facts the navigator has), not only the navigator's attended state"
+    uncertainty_features: bool = False
+    "the head also reads the entropy and the top probability of the navigator's action distribution \
+(what uncertainty:T thresholds)"
     pos_weight: float = 0.0
     "BCE weight of the positives; 0 = per source, negatives / positives (class-balanced)"
     epochs: int = 60
@@ -139,17 +142,18 @@ def visible_dialog(game: Game, t: int, after_asking: bool = False) -> str:
 
 @torch.no_grad()
 def replay_human(
-    model: Any, tokenizer: Any, sim: Any, games: Sequence[Game], timing: bool = False
+    model: Any, tokenizer: Any, sim: Any, games: Sequence[Game], inputs: Any = None
 ) -> LabelledSteps:
     """Walk the frozen navigator along each game's human trajectory; one labelled step per node but the
     last (label 1 = the human asked there, :func:`scenarios.datasets.asking_labels`).
 
     The encoder is rerun when the visible dialog changes (with the panorama and tags of that node), the
     decoder state starts from the first encoding's [CLS] and advances with the human's moves, exactly as
-    :class:`agents.visitron.policy.VisitronNavigatorPolicy` does in play. With ``timing`` each step also
-    gets the dialog clock (:func:`agents.asking.head.timing_row`) of the human dialog before it.
+    :class:`agents.visitron.policy.VisitronNavigatorPolicy` does in play. ``inputs``
+    (:class:`agents.asking.head.HeadInputs`) says what else each step gets: the dialog clock
+    (:func:`agents.asking.head.timing_row`) of the human dialog before it, the navigator's uncertainty.
     """
-    from agents.asking.head import TIMING_DIM, timing_row
+    from agents.asking.head import timing_row
     from agents.visitron.data import NavExample, encoder_batch, encoder_inputs, teacher_toward
     from agents.visitron.features import featurize_steps, new_memories, visited_flags
     from agents.visitron.model import DecoderState
@@ -161,6 +165,7 @@ def replay_human(
             "the asking head is trained for viewpoint-selection navigators (action_space 'viewpoint')"
         )
     model.eval()
+    inputs = inputs or HeadInputs()
     xs: list[torch.Tensor] = []
     ys: list[int] = []
     gids: list[str] = []
@@ -196,12 +201,14 @@ def replay_human(
                         state = model.init_state(enc)
                 out = model.decode_step(ctx, cmask, step, state)
                 if not after:
-                    x = out.attended[0].float()
-                    if timing:
-                        asked = [k for k in game.ask_nodes if k < t]
-                        clock = timing_row(t, len(asked), max(asked, default=-1))
-                        x = torch.cat([x, torch.tensor(clock, dtype=torch.float32)])
-                    xs.append(x)
+                    asked = [k for k in game.ask_nodes if k < t]
+                    clock = (
+                        torch.tensor([timing_row(t, len(asked), max(asked, default=-1))])
+                        if inputs.timing
+                        else None
+                    )
+                    probs = torch.softmax(out.logits.float(), dim=-1).masked_fill(~step.mask, 0.0).numpy()
+                    xs.append(inputs.assemble(out.attended.float(), probs, clock)[0])
                     ys.append(labels[t])
                     gids.append(game.game_id)
             a = teacher_toward(st, g.idx(path[t + 1]))
@@ -210,7 +217,7 @@ def replay_human(
                 mems[0].moved(obs, a)
             st.apply(a)
     if not xs:
-        return LabelledSteps.empty(cfg.decoder_hidden + (TIMING_DIM if timing else 0))
+        return LabelledSteps.empty(cfg.decoder_hidden + inputs.extra)
     return LabelledSteps(torch.stack(xs), torch.tensor(ys, dtype=torch.float32), gids)
 
 
@@ -349,18 +356,18 @@ def _extract(
     train_g, val_g = reconstruct_games(tr, path=ndh_path), reconstruct_games(va, path=ndh_path)
     scenes = load_scenes(data_dir, [g.scan for g in train_g + val_g])
     sim = Simulator(scenes, feats)
-    dim = int(model.config.decoder_hidden) + (TIMING_DIM if cfg.timing_features else 0)
-    timing = cfg.timing_features
+    inputs = HeadInputs(cfg.timing_features, cfg.uncertainty_features)
+    dim = int(model.config.decoder_hidden) + inputs.extra
     steps = {
-        "human": replay_human(model, tokenizer, sim, train_g, timing)
+        "human": replay_human(model, tokenizer, sim, train_g, inputs)
         if cfg.human
         else LabelledSteps.empty(dim),
-        "human_val": replay_human(model, tokenizer, sim, val_g, timing),
+        "human_val": replay_human(model, tokenizer, sim, val_g, inputs),
     }
     policy = VisitronNavigatorPolicy(model=model, tokenizer=tokenizer)
     train_sets, val_sets = _rollout_sets(cfg, nav_info, data_dir, sim, train_g, val_g)
     roll = dict(seed=cfg.seed, max_steps=cfg.max_steps, max_turns=cfg.max_turns, batch_size=cfg.rollout_batch)
-    roll["timing"] = timing
+    roll.update(timing=cfg.timing_features, uncertainty=cfg.uncertainty_features)
     drivers = [d.strip() for d in cfg.oracle_drivers.split(",") if d.strip()]
     for key, sets in (("oracle", train_sets), ("oracle_val", val_sets)):
         on = cfg.oracle_weight > 0 or key == "oracle_val"
@@ -388,7 +395,17 @@ def _cached_steps(
 ) -> dict[str, LabelledSteps]:
     """``extract()``, cached in ``OUT/steps.pt`` under the navigator's fingerprint and the data fields."""
     cfg_dict = config_to_dict(cfg)
-    prefixes = ("oracle_", "rule_", "counterfactual_", "ndh", "max_", "seed", "human", "timing_")
+    prefixes = (
+        "oracle_",
+        "rule_",
+        "counterfactual_",
+        "ndh",
+        "max_",
+        "seed",
+        "human",
+        "timing_",
+        "uncertainty_",
+    )
     data_keys = [k for k in cfg_dict if k.startswith(prefixes) and not k.endswith("_weight")]
     cache_key = {"navigator_fingerprint": fingerprint, **{k: cfg_dict[k] for k in data_keys}}
     needed = [cfg.oracle_weight > 0, cfg.counterfactual_weight > 0]  # the weights only gate rollouts
@@ -501,6 +518,7 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
         "navigator_fingerprint": fingerprint,
         "threshold": cfg.threshold,
         "timing_features": cfg.timing_features,
+        "uncertainty_features": cfg.uncertainty_features,
         "train_config": config_to_dict(cfg),
         "steps": counts,
         "best_epoch": best_epoch,

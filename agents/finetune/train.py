@@ -32,8 +32,11 @@ state (gradient through one step: truncated backprop) and taking the clipped sur
 (cross-entropy to the shortest-path oracle's move at the visited states) whose weight decays
 linearly from ``imitation_weight`` to ``imitation_final``.
 
-**Partners**: ``--guide`` and ``--questioner`` name them (``template``, ``seq2seq:DIR``, ...). With
-``train_guide`` / ``train_questioner`` a seq2seq partner learns too (RMM's both sides learning): in
+**Partners**: ``--guide`` and ``--questioner`` name them (``template``, ``seq2seq:DIR``, ...); without
+``--guide`` the config's ``guide`` plays, by default ``seq2seq:runs/guide-tiny``, the seq2seq guide
+trained on the human NDH answers (``agents/configs/guide-tiny.yaml``; a one-line error says how to
+train it when it is missing). With ``train_guide`` / ``train_questioner`` a seq2seq partner learns too
+(RMM's both sides learning): in
 training episodes it samples its utterances (temperature 1) and takes a REINFORCE step per update on
 the same shared reward (:mod:`agents.finetune.partners`, lr ``partner_lr``); in the held-out
 evaluation it decodes as its name says (greedy by default). It is saved as ``best/guide`` /
@@ -96,6 +99,12 @@ __all__ = [
 ]
 
 HEADS_FILE = "gameplay_heads.safetensors"
+#: the default partner: the seq2seq guide of ``gameplay train guide --config agents/configs/guide-tiny.yaml
+#: --out runs/guide-tiny`` (trained on the human NDH answers of the training houses)
+DEFAULT_GUIDE = "seq2seq:runs/guide-tiny"
+_TRAIN_GUIDE = (
+    "gameplay train guide --config agents/configs/guide-tiny.yaml --data DATA --out runs/guide-tiny"
+)
 ALGORITHMS = ("a2c", "ppo")
 ROLES = ("guide", "questioner")
 
@@ -170,6 +179,11 @@ class GameplayTrainConfig:
     "torch CPU threads"
     time_limit_min: float = 0.0
     "stop after this many minutes (0 = no limit); the final evaluation still runs"
+    guide: str = DEFAULT_GUIDE
+    "the pretrained guide when --guide is not given: the seq2seq guide trained on human NDH answers \
+(agents/configs/guide-tiny.yaml); template is the other"
+    questioner: str = "template"
+    "the questioner when --questioner is not given"
 
 
 def _check(cfg: GameplayTrainConfig, partners: dict[str, str]) -> None:
@@ -310,7 +324,9 @@ def _trainable(
 
     model = VisitronNavigator.from_pretrained(src)
     tok = load_tokenizer(str(src))
-    heads = load_heads(src, model.config.decoder_hidden)
+    with torch.random.fork_rng(devices=[]):  # fresh heads are drawn from the run's seed, not torch's state
+        torch.manual_seed(cfg.seed)
+        heads = load_heads(src, model.config.decoder_hidden)
     for p in model.bert.parameters():
         p.requires_grad_(False)
     for mod in (model.vis_proj, model.ctx_proj, model.h0):
@@ -540,14 +556,20 @@ def main(args: argparse.Namespace) -> int:
     nav = str(args.navigator)
     nav = nav.split(":", 1)[1] if nav.startswith("visitron:") else nav
     data = getattr(args, "data", None)
-    summary = train(
-        cfg,
-        nav,
-        args.guide or "template",
-        getattr(args, "questioner", None) or "template",
-        Path(args.out),
-        Path(data) if data else None,
-    )
+    guide = getattr(args, "guide", None) or cfg.guide
+    if (
+        not getattr(args, "guide", None)
+        and guide == DEFAULT_GUIDE
+        and not Path(guide.split(":", 1)[1]).exists()
+    ):
+        print(
+            f"gameplay train gameplay: the default guide {DEFAULT_GUIDE} is not trained yet: {_TRAIN_GUIDE}, "
+            "or pass --guide template",
+            file=sys.stderr,
+        )
+        return 2
+    questioner = getattr(args, "questioner", None) or cfg.questioner
+    summary = train(cfg, nav, guide, questioner, Path(args.out), Path(data) if data else None)
     print(
         json.dumps({k: v for k, v in summary.items() if k != "evals"} | {"last_eval": summary["evals"][-1]})
     )

@@ -14,6 +14,7 @@ from gameplay.env import raw_env
 from gameplay.play import BatchRunner, play_episode
 from gameplay.policy import make_lineup
 from gameplay.record import EpisodeRecord
+from gameplay.state import GameConfig
 from scenarios.sets import load_game_set
 
 SUMMARY_KEYS = ("gp", "spl", "sr", "osr", "ndtw", "questions", "steps")
@@ -129,9 +130,20 @@ def write_records(out_dir: str | Path, records: list[EpisodeRecord], summary: di
         os.replace(tmp, out / name)
 
 
+def _option_of(message: str) -> str:
+    """The command-line option a GameConfig message is about (``GameConfig.max_turns ...`` -> ``--max-turns``)."""
+    field = message.split("GameConfig.", 1)[1].split(" ", 1)[0] if "GameConfig." in message else ""
+    return f"--{field.replace('_', '-')}: " if field else ""
+
+
 def run(args: argparse.Namespace) -> int:
-    games = load_game_set(args.games, args.data)
     rules = game_rules(args)
+    try:
+        GameConfig(**rules)  # the rules' own checks, before any game is loaded
+    except ValueError as exc:
+        print(f"gameplay play: {_option_of(str(exc))}{exc}", file=sys.stderr)
+        return 2
+    games = load_game_set(args.games, args.data)
     if args.asking is not None and args.mode != "general":
         print(
             "gameplay play: --asking needs --mode general (regular mode asks every --ask-every steps)",

@@ -50,6 +50,9 @@ def test_bad_input_is_a_clear_error(capsys):
     assert "valid navigator names" in capsys.readouterr().err
     assert main(["play", "--games", "cvdn"]) == 2
     assert "--data" in capsys.readouterr().err
+    assert main(["play", "--games", "procedural:2", "--max-turns", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("gameplay play: --max-turns:")
 
 
 def test_a_person_plays_the_guide_from_the_terminal(tmp_path):

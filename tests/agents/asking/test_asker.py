@@ -206,7 +206,7 @@ def test_learned_policy_plays_general_game(asker_dir, nav_dir, tok, tmp_path):
         play_episode(env, lineup, seed=3, game=0)
 
 
-def test_a_head_with_the_dialog_clock_trains_and_plays(tmp_path, nav_dir, small_ndh, data_dir):
+def test_a_head_with_the_dialog_clock_and_uncertainty_trains_and_plays(tmp_path, nav_dir, small_ndh, data_dir):
     from agents.asking.policies import AskingNavigator, LearnedAsk
     from agents.scripted.guide import TemplateGuide
     from agents.scripted.questioner import TemplateQuestioner
@@ -217,12 +217,19 @@ def test_a_head_with_the_dialog_clock_trains_and_plays(tmp_path, nav_dir, small_
     cfg = AskerTrainConfig(
         navigator=str(nav_dir), ndh=str(small_ndh), oracle_procedural_houses=2, oracle_ndh_train=False,
         oracle_drivers="teacher", rule_regress_k=2, counterfactual_states=4, counterfactual_drivers="never",
-        counterfactual_fork_max=6, timing_features=True, max_steps=12, epochs=5, threads=1,
+        counterfactual_fork_max=6, timing_features=True, uncertainty_features=True, max_steps=12, epochs=5,
+        threads=1,
     )  # fmt: skip
     summary = train(cfg, data_dir, tmp_path / "asker", quiet=True)
     assert summary["steps"]["counterfactual"]["steps"] > 0
     head, info = load_asker(tmp_path / "asker")
-    assert info["timing_features"] and head.in_dim == TINY["decoder_hidden"] + 3
+    assert info["timing_features"] and info["uncertainty_features"]
+    assert head.in_dim == TINY["decoder_hidden"] + 3 + 2
+    from agents.asking.eval import evaluate
+
+    human = evaluate(tmp_path / "asker", small_ndh, data_dir)  # the human labels, with the same inputs
+    seen = summary["steps"]["human"]["steps"] + summary["steps"]["human_val"]["steps"]
+    assert human["steps"] > seen and 0.0 <= human["balanced_accuracy"] <= 1.0  # the whole file: test too
     nav = AskingNavigator(VisitronNavigatorPolicy(str(nav_dir)), LearnedAsk(f"{tmp_path / 'asker'}:0.0"))
     lineup = {"navigator": nav, "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
     rec = play_episode(raw_env(games="procedural:2:5", mode="general", max_steps=8), lineup, seed=3, game=0)

@@ -137,3 +137,22 @@ def test_timing_labels_append_the_clock(navigator, games):
     assert since.min() >= 1 and since.max() <= 3  # every:3 asks at steps 0, 3, 6, ...
     kw = dict(states_per_driver=4, fork_max=5, max_steps=10, batch_size=4, timing=True)
     assert counterfactual_rollouts(navigator, games, ["never"], **kw).x.shape[1] == d + 3
+
+
+def test_uncertainty_rows_are_the_entropy_and_the_top_probability():
+    from agents.asking.head import uncertainty_rows
+
+    rows = uncertainty_rows(np.array([[0.25, 0.25, 0.25, 0.25], [0.0, 1.0, 0.0, 0.0]]))
+    assert torch.allclose(rows, torch.tensor([[np.log(4) / 2, 0.25], [0.0, 1.0]], dtype=torch.float32))
+
+
+def test_uncertainty_labels_append_what_the_entropy_rule_reads(navigator, games):
+    # with the entropy rule alone, a step is labelled 1 exactly when its recorded entropy is above the level
+    rules = TeacherRules(wrong=False, regress_k=0, revisit=False, entropy=1.0)
+    kw = dict(max_steps=10, batch_size=4, timing=True, uncertainty=True)
+    steps, fired = rule_rollouts(navigator, games, ["every:3"], rules, **kw)
+    d = TINY["decoder_hidden"]
+    assert steps.x.shape[1] == d + 3 + 2
+    ent = steps.x[:, d + 3] * 2
+    assert torch.equal(steps.y, (ent > 1.0).float()) and fired["entropy:1"] == int(steps.y.sum())
+    assert ((steps.x[:, d + 4] > 0) & (steps.x[:, d + 4] <= 1)).all()

@@ -185,7 +185,8 @@ def test_bad_config_values_are_one_line_errors(tmp_path, capsys, setting, words)
     from gameplay.cli import main as cli
 
     out = tmp_path / "bad"
-    argv = ["train", "gameplay", "--navigator", str(tmp_path / "nav"), "--out", str(out), "--set", setting]
+    argv = ["train", "gameplay", "--navigator", str(tmp_path / "nav"), "--out", str(out), "--guide", "template"]
+    argv += ["--set", setting]
     assert cli(argv) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err, err
@@ -207,3 +208,32 @@ def test_shipped_configs_load_and_pass_the_checks():
     # gameplay-tiny.yaml (the published A2C runs) keeps the env's own reward
     assert (tiny.algorithm, tiny.no_stop_penalty, tiny.success_reward) == ("a2c", 0.0, 3.0)
     assert (ppo.algorithm, ppo.no_stop_penalty) == ("ppo", 1.0)
+
+
+def test_the_default_guide_is_the_seq2seq_guide_and_says_how_to_train_it(
+    navigator, tmp_path, capsys, monkeypatch
+):
+    from agents.finetune.train import GameplayTrainConfig
+
+    assert GameplayTrainConfig().guide == "seq2seq:runs/guide-tiny"
+    monkeypatch.chdir(tmp_path)  # no runs/guide-tiny here
+    args = argparse.Namespace(
+        config=None, data=None, out=str(tmp_path / "o"), navigator=str(navigator), guide=None,
+        questioner=None, overrides=[], show_config=False,
+    )  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "seq2seq:runs/guide-tiny" in err and "guide-tiny.yaml" in err
+    assert not (tmp_path / "o").exists()  # refused before any work
+
+
+def test_fresh_heads_are_drawn_from_the_run_seed(navigator):
+    from agents.finetune.train import GameplayTrainConfig, _trainable
+
+    def value_weights(seed: int):
+        torch.manual_seed(1234 + seed)  # torch's global state differs between the calls
+        return _trainable(GameplayTrainConfig(seed=seed % 2), navigator)[2].value.weight.detach().clone()
+
+    assert torch.equal(value_weights(0), value_weights(2)) and not torch.equal(
+        value_weights(0), value_weights(1)
+    )

@@ -12,6 +12,9 @@ REINFORCE for co-trained seq2seq partners.
   shaped reward charges truncation itself).
 - :func:`reinforce_loss`: each kept utterance of a learnable partner, weighted by the discounted team
   return from the navigator's next decision on, minus the batch mean (normalised).
+
+They read finished episodes as :class:`~agents.finetune.rollout.Played` records (a slot of
+:func:`~agents.finetune.rollout.play_batch` has the same fields).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import torch
 import torch.nn.functional as F
 
 from agents.finetune.partners import LearnablePartner, Said, utterance_logps
-from agents.finetune.rollout import GameplayHeads, StoredStep, _Slot, recompute
+from agents.finetune.rollout import GameplayHeads, Played, StoredStep, recompute
 from agents.visitron.model import VisitronNavigator
 
 if TYPE_CHECKING:
@@ -58,7 +61,7 @@ def _normalise(x: torch.Tensor) -> torch.Tensor:
 
 
 def a2c_loss(
-    slots: list[_Slot], cfg: GameplayTrainConfig, imitation: float
+    slots: Sequence[Played], cfg: GameplayTrainConfig, imitation: float
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Policy-gradient + value + entropy + imitation loss over the episodes' decisions."""
     logps, values, ents, rets, imit = [], [], [], [], []
@@ -126,7 +129,7 @@ class PPOBatch:
         return len(self.steps)
 
 
-def ppo_batch(slots: list[_Slot], gamma: float, lam: float) -> PPOBatch | None:
+def ppo_batch(slots: Sequence[Played], gamma: float, lam: float) -> PPOBatch | None:
     """GAE over each episode's stored decisions, gathered into one batch (None when there are none)."""
     steps: list[StoredStep] = []
     adv: list[float] = []
@@ -180,7 +183,7 @@ def ppo_loss(
 
 
 def reinforce_loss(
-    learners: dict[str, LearnablePartner], slots: list[_Slot], gamma: float
+    learners: dict[str, LearnablePartner], slots: Sequence[Played], gamma: float
 ) -> tuple[torch.Tensor | None, dict[str, Any]]:
     """REINFORCE over the learnable partners' kept utterances: -mean(A * log p(utterance)), A the
     discounted team return from the navigator's next decision on, minus the batch mean (normalised)."""

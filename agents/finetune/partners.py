@@ -9,6 +9,10 @@ Otherwise (held-out evaluation) it is the wrapped policy itself, with its own de
 default). :func:`utterance_logps` scores kept utterances again with grad, by teacher forcing through
 :meth:`Seq2SeqModel.forward` under the same restrictions, so a sampled utterance's log-probability is
 the one it was drawn with. The REINFORCE loss over them is :func:`agents.finetune.losses.reinforce_loss`.
+
+In training episodes each slot samples with its episode's own generator (:meth:`LearnablePartner.use_rngs`,
+set by :func:`agents.finetune.rollout.play_batch`), so what a partner says in an episode does not depend
+on the other episodes of its batch (nor on which process plays it); without them it draws from ``rng``.
 """
 
 from __future__ import annotations
@@ -49,6 +53,11 @@ class LearnablePartner:
         self.rng = rng
         self.sampling = True
         self.last: list[Said | None] = []  # the utterances of the last act (None: not what was said)
+        self.slot_rngs: Sequence[torch.Generator] | None = None
+
+    def use_rngs(self, rngs: Sequence[torch.Generator] | None) -> None:
+        """Sample slot ``i``'s utterances with ``rngs[i]`` (its episode's generator); None: with ``rng``."""
+        self.slot_rngs = rngs
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         """Start episodes (as the wrapped policy)."""
@@ -64,9 +73,11 @@ class LearnablePartner:
         if not self.sampling:
             self.last = []
             return self.policy.act(observations, infos, slots)
-        sources, feats = self.policy.inputs(observations, slot_ids(observations, slots))
+        ids_of = slot_ids(observations, slots)
+        sources, feats = self.policy.inputs(observations, ids_of)
         feats = list(feats) if feats is not None else [None] * len(sources)
-        ids, logps = sample_ids(self.model, sources, feats, self.rng, self.policy.min_tokens)
+        rng = self.rng if self.slot_rngs is None else [self.slot_rngs[i] for i in ids_of]
+        ids, logps = sample_ids(self.model, sources, feats, rng, self.policy.min_tokens)
         tok = self.model.tokenizer
         texts, self.last = [], []
         for src, f, row, lp in zip(sources, feats, ids, logps):
@@ -100,16 +111,30 @@ def _vocab_logits(model: Seq2SeqModel, enc: Any, mask: torch.Tensor, dec_in: tor
     return hidden @ model.bart.lm_head.weight[ids].T + model.bart.final_logits_bias[0, ids]
 
 
+def _draw_tokens(
+    probs: torch.Tensor, rng: torch.Generator | Sequence[torch.Generator], done: torch.Tensor
+) -> torch.Tensor:
+    """(B,) one token index per row of ``probs`` (B, K): all rows from one shared generator, or each
+    unfinished row from its own (a finished row draws nothing, so a row's draws are its own)."""
+    if isinstance(rng, torch.Generator):
+        return torch.multinomial(probs, 1, generator=rng).squeeze(1)
+    k = torch.zeros(len(probs), dtype=torch.long)
+    for i in (~done).nonzero().flatten().tolist():
+        k[i] = torch.multinomial(probs[i], 1, generator=rng[i])[0]
+    return k
+
+
 @torch.no_grad()
 def sample_ids(
     model: Seq2SeqModel,
     sources: Sequence[str],
     features: Sequence[Any],
-    rng: torch.Generator,
+    rng: torch.Generator | Sequence[torch.Generator],
     min_tokens: int = 1,
 ) -> tuple[list[torch.Tensor], list[float]]:
-    """Draw one utterance per source from the model (temperature 1, restricted as ``generate``), batched;
-    returns the token ids of each (``w1 .. wn [SEP]``) and their log-probabilities."""
+    """Draw one utterance per source from the model (temperature 1, restricted as ``generate``), batched,
+    with one shared generator or one per source; returns the token ids of each (``w1 .. wn [SEP]``,
+    own copies) and their log-probabilities."""
     model.eval()
     tok = model.tokenizer
     enc, mask = model.encode(model.encode_sources(sources, features))
@@ -121,7 +146,7 @@ def sample_ids(
     for t in range(model.config.max_target_len):
         logits = _restrict(model, _vocab_logits(model, enc, mask, dec)[:, -1:], min_tokens, start=t)[:, 0]
         logp = torch.log_softmax(logits, dim=-1)  # (B, K)
-        k = torch.multinomial(logp.exp(), 1, generator=rng).squeeze(1)
+        k = _draw_tokens(logp.exp(), rng, done)
         total += torch.where(done, 0.0, logp.gather(1, k[:, None]).squeeze(1))
         nxt = torch.where(done, tok.pad_token_id, vocab[k])
         dec = torch.cat([dec, nxt[:, None]], dim=1)
@@ -131,7 +156,7 @@ def sample_ids(
     rows = []
     for row in dec[:, 1:]:
         end = (row == tok.sep_token_id).nonzero()
-        rows.append(row[: int(end[0]) + 1] if len(end) else row)
+        rows.append((row[: int(end[0]) + 1] if len(end) else row).clone())  # not a view: pickles alone
     return rows, total.tolist()
 
 

@@ -16,6 +16,18 @@ batched step for the slots whose turn it is. What a training episode keeps of ea
 Each ``GameState.apply`` is credited (:func:`_apply`) with the shaped reward of :class:`RewardTerms` to
 the slot's last decision. A :class:`~agents.finetune.partners.LearnablePartner` that samples leaves
 its utterances in ``slot.said`` with the index of the navigator decision that follows them.
+
+**Sampling**: each episode draws from its own ``torch.Generator`` (the navigator's moves and ask
+decisions, and a sampling learnable partner's tokens, in the episode's order of turns), so an episode
+does not depend on which process plays it, nor on the other episodes' draws. Its floats still depend
+on the batch: the encoder's visual tokens come after the text padded to the batch's longest, so their
+position embeddings move with it; the same chunk gives the same episode bit for bit. The trainer
+seeds the generators per episode; a caller may give one generator for the batch instead, which seeds
+the episodes' own. ``rng=None`` plays greedily.
+
+A finished training episode leaves the trainer as a :class:`Played`: what the losses and the logged
+metrics read, light and picklable (no GameState), so that a rollout worker in another process
+(:mod:`agents.finetune.collect`) can send it back.
 """
 
 from __future__ import annotations
@@ -46,6 +58,7 @@ __all__ = [
     "GameplayHeads",
     "RewardTerms",
     "StoredStep",
+    "Played",
     "KEEP_NONE",
     "KEEP_GRAPH",
     "KEEP_INPUTS",
@@ -112,8 +125,9 @@ class StoredStep:
 class _Slot:
     """One episode in flight: its GameState (``env``), the navigator's decoder state and its trajectory."""
 
-    def __init__(self, env: Any):
+    def __init__(self, env: Any, rng: torch.Generator | None = None):
         self.env = env
+        self.rng = rng  # the episode's own sampling generator (None: greedy)
         self.key: tuple[str, str] | None = None
         self.context: torch.Tensor | None = None  # (S, D) encoder output projected, no grad
         self.h: torch.Tensor | None = None  # (D,)
@@ -131,13 +145,39 @@ class _Slot:
 
 
 @dataclass
+class Played:
+    """A finished episode as the losses and :func:`_metrics` read it: picklable, no GameState.
+
+    ``logps`` ... ``imit`` carry autograd graphs (``keep="graph"``) and stay in the process that played."""
+
+    steps: list[StoredStep]
+    rewards: list[float]
+    said: list[tuple[str, int, Said | None]]
+    total: float  # the episode's shaped reward
+    metrics: dict[str, float]  # gp, sr, questions, stopped (1.0 when it ended by STOP)
+    logps: list[torch.Tensor]
+    values: list[torch.Tensor]
+    ents: list[torch.Tensor]
+    imit: list[torch.Tensor]
+
+    @classmethod
+    def of(cls, s: _Slot) -> Played:
+        """The record of a finished slot."""
+        env = s.env
+        m = env.record().metrics
+        metrics = {"gp": float(m["gp"]), "sr": float(m["sr"]), "questions": float(env.turns)}
+        metrics["stopped"] = float(bool(env.terminated))
+        return cls(s.steps, s.rewards, s.said, s.total, metrics, s.logps, s.values, s.ents, s.imit)
+
+
+@dataclass
 class _Play:
     """What one lockstep batch is played with (the arguments of :func:`play_batch`)."""
 
     model: VisitronNavigator
     tok: Any
     heads: GameplayHeads | None
-    rng: torch.Generator | None
+    sample: bool  # sample from each slot's generator (else argmax)
     learn_asking: bool
     keep: str
     terms: RewardTerms
@@ -184,25 +224,20 @@ def play_batch(
     features: Any,
     rules: Any,
     episodes: Sequence[tuple[int, int]],
-    rng: torch.Generator | None,
+    rng: torch.Generator | Sequence[torch.Generator] | None,
     learn_asking: bool = False,
     keep: str = KEEP_NONE,
     terms: RewardTerms | None = None,
 ) -> list[_Slot]:
-    """Play ``episodes`` ((game index, seed)) in lockstep; the navigator samples with ``rng`` (argmax
-    when None) and asks with ``heads.ask`` when ``learn_asking``. ``keep`` says what each decision
-    leaves for the loss (module docstring); ``terms`` shapes the reward (default: the env's own).
-    Returns the finished slots in input order."""
+    """Play ``episodes`` ((game index, seed)) in lockstep; each samples with its own generator (``rng``:
+    one per episode, or one that seeds them; argmax when None) and asks with ``heads.ask`` when
+    ``learn_asking``. ``keep`` says what each decision leaves for the loss (module docstring);
+    ``terms`` shapes the reward (default: the env's own). Returns the finished slots in input order."""
     from gameplay.env import raw_env
-    from gameplay.state import ASK, GameState
+    from gameplay.state import ASK
 
-    play = _Play(model, tok, heads, rng, learn_asking, keep, terms or RewardTerms(), ASK)
-    slots = []
-    for g, _ in episodes:
-        game = games.games[g]
-        slots.append(_Slot(GameState(games.scene(game), game, rules, features)))
-    for p in {id(p): p for p in partners.values()}.values():
-        p.reset([seed for _, seed in episodes], list(range(len(episodes))))
+    play = _Play(model, tok, heads, rng is not None, learn_asking, keep, terms or RewardTerms(), ASK)
+    slots = _start(partners, games, features, rules, episodes, _episode_rngs(rng, len(episodes)))
     obs_of = raw_env.observe  # reuse the env's observation builder on a light adapter
     adapters = [_ObsAdapter(s.env, features, rules) for s in slots]
     with torch.enable_grad() if keep == KEEP_GRAPH else torch.no_grad():
@@ -225,6 +260,43 @@ def play_batch(
             if idx:
                 nav_obs = [obs_of(adapters[i], "navigator") for i in idx]
                 _navigate(play, [slots[i] for i in idx], nav_obs)
+    return slots
+
+
+def _episode_rngs(
+    rng: torch.Generator | Sequence[torch.Generator] | None, n: int
+) -> list[torch.Generator | None]:
+    """One sampling generator per episode: as given, seeded from one shared generator, or None (greedy)."""
+    if rng is None:
+        return [None] * n
+    if isinstance(rng, torch.Generator):
+        seeds = torch.randint(0, 1 << 62, (n,), generator=rng).tolist()
+        return [torch.Generator().manual_seed(int(s)) for s in seeds]
+    if len(rng) != n:
+        raise ValueError(f"{n} episodes for {len(rng)} generators")
+    return list(rng)
+
+
+def _start(
+    partners: dict[str, Any],
+    games: Any,
+    features: Any,
+    rules: Any,
+    episodes: Sequence[tuple[int, int]],
+    rngs: list[torch.Generator | None],
+) -> list[_Slot]:
+    """A fresh slot per episode (with its generator); the partners reset on the episodes' seeds, and a
+    learnable one samples each slot with the slot's generator."""
+    from gameplay.state import GameState
+
+    slots = []
+    for (g, _), rng in zip(episodes, rngs):
+        game = games.games[g]
+        slots.append(_Slot(GameState(games.scene(game), game, rules, features), rng))
+    for p in {id(p): p for p in partners.values()}.values():
+        p.reset([seed for _, seed in episodes], list(range(len(episodes))))
+        if isinstance(p, LearnablePartner):
+            p.use_rngs(rngs if rngs and rngs[0] is not None else None)
     return slots
 
 
@@ -296,10 +368,9 @@ def _stored(
     v: float,
 ) -> StoredStep:
     """Row ``i`` of a batched decoder step as a :class:`StoredStep`."""
-    return StoredStep(
-        s.context, step.pano[i], step.cand[i], step.mask[i], step.bits[i], state.h[i], state.c[i], state.prev[i],
-        ask, action, oracle, lp, v,
-    )  # fmt: skip
+    rows = (step.pano, step.cand, step.mask, step.bits, state.h, state.c, state.prev)
+    pano, cand, mask, bits, h, c, prev = (r[i].clone() for r in rows)  # not views: a step pickles alone
+    return StoredStep(s.context, pano, cand, mask, bits, h, c, prev, ask, action, oracle, lp, v)
 
 
 def _ask_decisions(
@@ -321,7 +392,9 @@ def _ask_decisions(
     if not can.any():
         return ask
     a_logit = play.heads.ask(attended).squeeze(-1)  # (B,)
-    u = torch.rand(b, generator=play.rng) if play.rng is not None else torch.full((b,), 0.5)
+    u = torch.full((b,), 0.5)
+    for i in can.nonzero().flatten().tolist() if play.sample else []:  # only where ASK is legal
+        u[i] = torch.rand((), generator=slots[i].rng)
     ask = can & (u < torch.sigmoid(a_logit).detach())
     for i, s in enumerate(slots if play.keep != KEEP_NONE else []):
         if not can[i]:
@@ -390,10 +463,7 @@ def _navigate(play: _Play, slots: list[_Slot], obs: list[dict]) -> None:
     probs = logp.exp()
     value = play.heads.value(out.attended).squeeze(-1) if play.keep != KEEP_NONE else None  # (B,)
     ask = _ask_decisions(play, slots, obs, out.attended, value, step, state)
-    if play.rng is not None:
-        acts = torch.multinomial(probs.detach(), 1, generator=play.rng).squeeze(1)  # (B,)
-    else:
-        acts = probs.argmax(dim=1)
+    acts = _moves(play, slots, probs.detach())
     prev = model.next_prev(step, acts)
     for i, s in enumerate(slots):
         if ask[i]:  # the move is re-decided after the answer, from the same decoder state
@@ -407,6 +477,13 @@ def _navigate(play: _Play, slots: list[_Slot], obs: list[dict]) -> None:
         if mems is not None:
             s.memory.moved(obs[i], int(acts[i]))
         _apply(s, int(acts[i]), play.terms)
+
+
+def _moves(play: _Play, slots: list[_Slot], probs: torch.Tensor) -> torch.Tensor:
+    """(B,) each slot's move: drawn from ``probs`` (B, A) with the slot's own generator, or the argmax."""
+    if not play.sample:
+        return probs.argmax(dim=1)
+    return torch.stack([torch.multinomial(p, 1, generator=s.rng)[0] for p, s in zip(probs, slots)])
 
 
 def recompute(
@@ -469,16 +546,12 @@ class _ObsAdapter:
         return raw_env._guide_obs(self, st)
 
 
-def _metrics(slots: list[_Slot]) -> dict[str, float]:
+def _metrics(played: Sequence[Played]) -> dict[str, float]:
     """Mean GP, SR, shaped reward, questions and share of episodes ended by STOP."""
-    recs = [s.env.record() for s in slots]
-    return {
-        "gp": float(np.mean([float(r.metrics["gp"]) for r in recs])),
-        "sr": float(np.mean([float(r.metrics["sr"]) for r in recs])),
-        "reward": float(np.mean([s.total for s in slots])),
-        "questions": float(np.mean([s.env.turns for s in slots])),
-        "stopped": float(np.mean([bool(s.env.terminated) for s in slots])),
-    }
+    out = {k: float(np.mean([p.metrics[k] for p in played])) for k in ("gp", "sr")}
+    out["reward"] = float(np.mean([p.total for p in played]))
+    out.update({k: float(np.mean([p.metrics[k] for p in played])) for k in ("questions", "stopped")})
+    return out
 
 
 def evaluate_gp(
@@ -501,4 +574,4 @@ def evaluate_gp(
         done += play_batch(
             model, tok, heads, partners, games, features, rules, batch, None, learn_asking, terms=terms
         )
-    return _metrics(done)
+    return _metrics([Played.of(s) for s in done])

@@ -48,6 +48,19 @@ the policy gradient trades goal progress against questions (sweep ``question_cos
 stored beside the navigator as ``gameplay_heads.safetensors``; ``--navigator visitron:DIR`` loads the
 navigator alone (it never asks by itself).
 
+**Rollout workers** (``rollout_workers``, ``rollout_backend``; :mod:`agents.finetune.collect`): each
+training episode samples from its own generator, seeded with a sample seed drawn beside its game and
+env seed, so which process plays it cannot change it. With ``rollout_workers: N`` (>= 1) each batch is
+cut into N contiguous chunks: ``local`` plays them one after another in this process, ``ray`` plays
+each on a Ray actor that holds the partners, the games and a copy of the navigator and heads, and is
+sent the trainable weights before each update's collection; the actors send back light records of
+the finished episodes. The same N gives the same episodes bit for bit with either backend; another N
+gives the same moves up to rare flips (the encoder's visual tokens follow the text padded to the
+batch's longest, so log-probabilities move by ~1e-4 with the chunking). ``ray`` needs ``algorithm: ppo`` (A2C
+backpropagates through the episode, so it plays in this process) and ray installed; it starts a local
+instance with N CPUs unless ``ray_address`` names a cluster (or one is running). 0 workers (the
+default) plays the batch in lockstep here, as before.
+
 Outputs under ``--out``: ``last/`` (resumable: checkpoint + ``trainer_state.pt``), ``best/`` (best
 held-out GP), ``log.jsonl``, ``train_config.json``, ``summary.json``.
 """
@@ -68,12 +81,21 @@ from torch import nn
 
 from agents.checkpoints import resolve_checkpoint
 from agents.config import config_to_dict, describe_config, load_config
+from agents.finetune.collect import (
+    Episode,
+    LocalCollector,
+    Player,
+    RayCollector,
+    WorkerSpec,
+    import_ray,
+)
 from agents.finetune.losses import a2c_loss, ppo_batch, ppo_loss, reinforce_loss
 from agents.finetune.partners import LearnablePartner
 from agents.finetune.rollout import (
     KEEP_GRAPH,
     KEEP_INPUTS,
     GameplayHeads,
+    Played,
     RewardTerms,
     _metrics,
     evaluate_gp,
@@ -97,6 +119,7 @@ __all__ = [
 
 HEADS_FILE = "gameplay_heads.safetensors"
 ALGORITHMS = ("a2c", "ppo")
+ROLLOUT_BACKENDS = ("local", "ray")
 ROLES = ("guide", "questioner")
 
 
@@ -166,6 +189,12 @@ class GameplayTrainConfig:
     "updates between held-out evaluations (and best/ checkpoints)"
     seed: int = 0
     "seed of the episode draws and the action sampling"
+    rollout_workers: int = 0
+    "chunks each batch is played in (0 = the batch in lockstep in this process); see rollout_backend"
+    rollout_backend: str = "local"
+    "'local' (the chunks one after another here) or 'ray' (one Ray actor per chunk; needs ppo)"
+    ray_address: str = ""
+    "ray: the address of a running cluster ('' = a local instance with rollout_workers CPUs)"
     threads: int = 2
     "torch CPU threads"
     time_limit_min: float = 0.0
@@ -194,6 +223,28 @@ def _check(cfg: GameplayTrainConfig, partners: dict[str, str]) -> None:
         raise ScenarioError(f"gae_lambda must be in [0, 1], not {cfg.gae_lambda!r}")
     if not 0 < cfg.gamma <= 1:
         raise ScenarioError(f"gamma must be in (0, 1], not {cfg.gamma!r}")
+    _check_rollouts(cfg)
+
+
+def _check_rollouts(cfg: GameplayTrainConfig) -> None:
+    """Refuse rollout settings that cannot run (module docstring, **Rollout workers**)."""
+    if cfg.rollout_backend not in ROLLOUT_BACKENDS:
+        choices = ", ".join(ROLLOUT_BACKENDS)
+        raise ScenarioError(f"rollout_backend must be one of {choices}, not {cfg.rollout_backend!r}")
+    if cfg.rollout_workers < 0:
+        raise ScenarioError(f"rollout_workers must be >= 0, not {cfg.rollout_workers!r}")
+    if cfg.rollout_backend != "ray":
+        if cfg.ray_address:
+            raise ScenarioError(f"ray_address {cfg.ray_address!r} needs rollout_backend: ray")
+        return
+    if cfg.algorithm != "ppo":
+        raise ScenarioError(
+            f"rollout_backend: ray needs algorithm: ppo, not {cfg.algorithm!r} (A2C backpropagates "
+            "through each episode, so its batch is played in this process: use rollout_backend: local)"
+        )
+    if cfg.rollout_workers < 1:
+        raise ScenarioError(f"rollout_backend: ray needs rollout_workers >= 1, not {cfg.rollout_workers!r}")
+    import_ray()
 
 
 def _not_learnable(role: str, name: str) -> ScenarioError:
@@ -280,6 +331,9 @@ class _Run:
     extra: dict[str, Any]
     terms: RewardTerms
     draw: np.random.Generator
+    samples: np.random.Generator  # the episodes' sample seeds (apart, so the games drawn stay as before)
+    source: Path  # the checkpoint the navigator was loaded from (rollout workers load it too)
+    collector: LocalCollector | RayCollector | None = None
     log: Any = None
     history: list[dict[str, Any]] = field(default_factory=list)
     it: int = 0
@@ -337,7 +391,8 @@ def _open_run(
     out.mkdir(parents=True, exist_ok=True)
     last = out / "last"
     resume = (last / "trainer_state.pt").is_file()
-    model, tok, heads, opt = _trainable(cfg, last if resume else resolve_checkpoint(navigator, "navigator"))
+    source = Path(last if resume else resolve_checkpoint(navigator, "navigator")).resolve()
+    model, tok, heads, opt = _trainable(cfg, source)
     rng = torch.Generator().manual_seed(cfg.seed)
     partners = make_partners(
         guide, questioner
@@ -345,13 +400,13 @@ def _open_run(
     learners = _learners(cfg, partners, names, rng)
     partner_params = [q for p in learners.values() for q in p.model.parameters()]
     partner_opt = torch.optim.AdamW(partner_params, lr=cfg.partner_lr, weight_decay=0.0) if learners else None
-    source = {"guide": guide, "questioner": questioner, "source": str(navigator)}
-    extra = {"gameplay": {**source, "algorithm": cfg.algorithm, "co_trained": sorted(learners)}}
+    names = {"guide": guide, "questioner": questioner, "source": str(navigator)}
+    extra = {"gameplay": {**names, "algorithm": cfg.algorithm, "co_trained": sorted(learners)}}
     train_set = _make_games(cfg.train_games, data_dir, cfg)
     eval_set = _make_games(cfg.eval_games, data_dir, cfg)
-    draw = np.random.default_rng([cfg.seed, 17])
+    draw, samples = np.random.default_rng([cfg.seed, 17]), np.random.default_rng([cfg.seed, 19])
     run = _Run(cfg, out, model, tok, heads, opt, rng, partners, learners, partner_opt, train_set, eval_set,
-               extra, reward_terms(cfg), draw)  # fmt: skip
+               extra, reward_terms(cfg), draw, samples, source)  # fmt: skip
     if resume:
         _resume(run, last)
     run_cfg = {**config_to_dict(cfg), "navigator": str(navigator), "guide": guide, "questioner": questioner}
@@ -415,12 +470,37 @@ def _checkpoint(run: _Run) -> None:
 
 
 # ----------------------------------------------------------------------------- updates
-def _draw(run: _Run) -> list[tuple[int, int]]:
-    """The next batch of training episodes: (game index, seed) pairs."""
+def _draw(run: _Run) -> list[Episode]:
+    """The next batch of training episodes: (game index, env seed, sample seed) triples."""
     n_train, b = len(run.train_set[0].games), run.cfg.batch_size
     games_i = run.draw.integers(n_train, size=b)
     seeds = run.draw.integers(1 << 30, size=b)
-    return [(int(g), int(s)) for g, s in zip(games_i, seeds)]
+    samples = run.samples.integers(1 << 62, size=b)
+    return [(int(g), int(s), int(k)) for g, s, k in zip(games_i, seeds, samples)]
+
+
+def _keep(cfg: GameplayTrainConfig) -> str:
+    """What a training decision keeps: inputs for PPO, the autograd graph for A2C."""
+    return KEEP_INPUTS if cfg.algorithm == "ppo" else KEEP_GRAPH
+
+
+def _player(run: _Run) -> Player:
+    """The run's own :class:`Player` (its navigator, heads, partners and training games)."""
+    cfg = run.cfg
+    return Player(run.model, run.tok, run.heads, run.partners, run.learners, run.train_set,
+                  cfg.learn_asking, _keep(cfg), run.terms)  # fmt: skip
+
+
+def _collector(
+    run: _Run, guide: str, questioner: str, data_dir: Path | None
+) -> LocalCollector | RayCollector:
+    """The collector of ``rollout_backend`` (Ray actors build their players as this run did)."""
+    cfg = run.cfg
+    if cfg.rollout_backend != "ray":
+        return LocalCollector(cfg.rollout_workers)
+    data = str(Path(data_dir).resolve()) if data_dir else None
+    spec = WorkerSpec(cfg, str(run.source), guide, questioner, data, _keep(cfg), str(Path.cwd()))
+    return RayCollector(spec, cfg.rollout_workers, cfg.ray_address)
 
 
 def _imitation_at(cfg: GameplayTrainConfig, it: int) -> float:
@@ -437,14 +517,14 @@ def _step(opt: torch.optim.Optimizer, loss: torch.Tensor, params: list[nn.Parame
     opt.step()
 
 
-def _a2c_step(run: _Run, slots: list[Any], imitation: float) -> dict[str, float]:
+def _a2c_step(run: _Run, slots: list[Played], imitation: float) -> dict[str, float]:
     """One A2C step on the batch (played with keep='graph')."""
     loss, parts = a2c_loss(slots, run.cfg, imitation)
     _step(run.opt, loss, run.params, run.cfg.grad_clip)
     return {"loss": loss.item(), **parts}
 
 
-def _ppo_step(run: _Run, slots: list[Any], imitation: float) -> dict[str, float]:
+def _ppo_step(run: _Run, slots: list[Played], imitation: float) -> dict[str, float]:
     """PPO on the batch (played with keep='inputs'): ppo_epochs passes over shuffled minibatches; the
     logged parts are means over the minibatch steps."""
     cfg = run.cfg
@@ -461,7 +541,7 @@ def _ppo_step(run: _Run, slots: list[Any], imitation: float) -> dict[str, float]
     return {k: float(np.mean([p[k] for p in logs])) for k in logs[0]}
 
 
-def _partner_step(run: _Run, slots: list[Any]) -> dict[str, Any]:
+def _partner_step(run: _Run, slots: list[Played]) -> dict[str, Any]:
     """One REINFORCE step of the co-trained partners on the batch's utterances."""
     if not run.learners:
         return {}
@@ -474,39 +554,22 @@ def _partner_step(run: _Run, slots: list[Any]) -> dict[str, Any]:
 
 
 def _update(run: _Run) -> dict[str, Any]:
-    """One update: play a batch of training episodes, take the algorithm's steps, then the partners'."""
+    """One update: collect a batch of training episodes, take the algorithm's steps, then the partners'."""
     cfg = run.cfg
     eps = _draw(run)
     imitation = _imitation_at(cfg, run.it)
-    keep = KEEP_INPUTS if cfg.algorithm == "ppo" else KEEP_GRAPH
-    model, tok, heads = run.model, run.tok, run.heads
-    slots = play_batch(
-        model, tok, heads, run.partners, *run.train_set, eps, run.rng, cfg.learn_asking, keep, run.terms
-    )
+    slots = run.collector.collect(_player(run), eps)
     parts = _ppo_step(run, slots, imitation) if cfg.algorithm == "ppo" else _a2c_step(run, slots, imitation)
     parts.update(_partner_step(run, slots))
     run.it += 1
     return {"iter": run.it, "split": "train", **parts, **_metrics(slots)}
 
 
-def train(
-    cfg: GameplayTrainConfig,
-    navigator: str | Path,
-    guide: str,
-    questioner: str,
-    out: Path,
-    data_dir: Path | None = None,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Fine-tune ``navigator`` (a checkpoint dir) with the partners; resumes from ``out/last``."""
+def _updates(run: _Run, progress: bool) -> None:
+    """The updates still to do (up to ``iters`` or the time limit), logged, with the periodic checkpoints."""
     from tqdm import tqdm
 
-    run = _open_run(cfg, navigator, guide, questioner, out, data_dir)
-    run.log = (out / "log.jsonl").open("a")
-    if run.it == 0:
-        before = _evaluate(run, "before")
-        run.best_gp = before["gp"]
-        _save(run, out / "best", {**run.extra, "iter": 0, "eval": before})
+    cfg = run.cfg
     t0 = time.time()
     bar = tqdm(total=cfg.iters, initial=run.it, desc="gameplay", disable=not progress, dynamic_ncols=True)
     while run.it < cfg.iters:
@@ -519,6 +582,29 @@ def train(
         if run.it % cfg.eval_every == 0 or run.it == cfg.iters:
             _checkpoint(run)
     bar.close()
+
+
+def train(
+    cfg: GameplayTrainConfig,
+    navigator: str | Path,
+    guide: str,
+    questioner: str,
+    out: Path,
+    data_dir: Path | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Fine-tune ``navigator`` (a checkpoint dir) with the partners; resumes from ``out/last``."""
+    run = _open_run(cfg, navigator, guide, questioner, out, data_dir)
+    run.log = (out / "log.jsonl").open("a")
+    if run.it == 0:
+        before = _evaluate(run, "before")
+        run.best_gp = before["gp"]
+        _save(run, out / "best", {**run.extra, "iter": 0, "eval": before})
+    run.collector = _collector(run, guide, questioner, data_dir)
+    try:
+        _updates(run, progress)
+    finally:
+        run.collector.close()
     if not run.history or run.history[-1]["iter"] != run.it:
         _checkpoint(run)
     run.log.close()

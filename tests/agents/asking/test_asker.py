@@ -206,7 +206,9 @@ def test_learned_policy_plays_general_game(asker_dir, nav_dir, tok, tmp_path):
         play_episode(env, lineup, seed=3, game=0)
 
 
-def test_a_head_with_the_dialog_clock_and_uncertainty_trains_and_plays(tmp_path, nav_dir, small_ndh, data_dir):
+def test_a_head_with_the_dialog_clock_and_uncertainty_trains_and_plays(
+    tmp_path, nav_dir, small_ndh, data_dir
+):
     from agents.asking.policies import AskingNavigator, LearnedAsk
     from agents.scripted.guide import TemplateGuide
     from agents.scripted.questioner import TemplateQuestioner

@@ -185,7 +185,16 @@ def test_bad_config_values_are_one_line_errors(tmp_path, capsys, setting, words)
     from gameplay.cli import main as cli
 
     out = tmp_path / "bad"
-    argv = ["train", "gameplay", "--navigator", str(tmp_path / "nav"), "--out", str(out), "--guide", "template"]
+    argv = [
+        "train",
+        "gameplay",
+        "--navigator",
+        str(tmp_path / "nav"),
+        "--out",
+        str(out),
+        "--guide",
+        "template",
+    ]
     argv += ["--set", setting]
     assert cli(argv) == 2
     err = capsys.readouterr().err.strip()

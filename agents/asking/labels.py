@@ -81,7 +81,8 @@ class LabelledSteps:
 
     @property
     def positives(self) -> int:
-        return int(self.y.sum())
+        """Steps labelled 1 (targets above 0.5, so soft targets count by their side of it)."""
+        return int((self.y > 0.5).sum())
 
     @staticmethod
     def cat(parts: Sequence[LabelledSteps], dim: int) -> LabelledSteps:

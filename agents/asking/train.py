@@ -101,6 +101,9 @@ houses join the validation rollouts"
     "fork steps are drawn uniformly from 0 .. this - 1"
     counterfactual_weight: float = 1.0
     "share of the loss for the counterfactual labels"
+    counterfactual_soft: float = 0.0
+    "> 0: train on soft targets sigmoid((value - margin) / this many metres) instead of the hard labels, \
+so the head regresses the value of asking through its BCE (the targets' side of 0.5 is the hard label)"
     max_steps: int = 40
     "navigation steps per rollout episode (general game-play)"
     max_turns: int = 20
@@ -225,7 +228,7 @@ def replay_human(
 def _weights(y: torch.Tensor, share: float, pos_weight: float) -> torch.Tensor:
     """Per-step loss weights of one source: positives weighted ``pos_weight`` (0 = negatives / positives),
     normalised to sum to ``share``."""
-    pos = float(y.sum())
+    pos = float((y > 0.5).sum())  # soft targets count by their side of 0.5
     neg = float(len(y)) - pos
     pw = pos_weight if pos_weight > 0 else (neg / pos if pos > 0 else 1.0)
     w = torch.where(y > 0.5, torch.full_like(y, pw), torch.ones_like(y))
@@ -406,7 +409,7 @@ def _cached_steps(
         "timing_",
         "uncertainty_",
     )
-    data_keys = [k for k in cfg_dict if k.startswith(prefixes) and not k.endswith("_weight")]
+    data_keys = [k for k in cfg_dict if k.startswith(prefixes) and not k.endswith(("_weight", "_soft"))]
     cache_key = {"navigator_fingerprint": fingerprint, **{k: cfg_dict[k] for k in data_keys}}
     needed = [cfg.oracle_weight > 0, cfg.counterfactual_weight > 0]  # the weights only gate rollouts
     cache = out / "steps.pt"
@@ -418,6 +421,17 @@ def _cached_steps(
     steps = extract()
     torch.save({"key": cache_key, "rollouts_on": needed, "steps": steps}, cache)
     return steps
+
+
+def soft_targets(cfg: AskerTrainConfig, steps: Mapping[str, LabelledSteps]) -> dict[str, LabelledSteps]:
+    """The steps with the counterfactual targets softened by ``counterfactual_soft`` (unchanged at 0)."""
+    out = dict(steps)
+    for key in ("counterfactual", "counterfactual_val"):
+        s = steps.get(key)
+        if cfg.counterfactual_soft > 0 and s is not None and s.value is not None and len(s):
+            y = torch.sigmoid((s.value - cfg.counterfactual_margin) / cfg.counterfactual_soft)
+            out[key] = LabelledSteps(s.x, y, s.game, s.value)
+    return out
 
 
 def _weighted(
@@ -483,6 +497,7 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
     steps = _cached_steps(
         cfg, out, fingerprint, lambda: _extract(cfg, model, tokenizer, feats, nav_info, data_dir)
     )
+    steps = soft_targets(cfg, steps)
     counts = {k: _count(v) for k, v in steps.items()}
     if not quiet:
         print(f"asker training on {nav_dir}: {counts} ({time.time() - t0:.0f} s to extract)", file=sys.stderr)

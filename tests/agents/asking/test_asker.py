@@ -236,3 +236,16 @@ def test_a_head_with_the_dialog_clock_and_uncertainty_trains_and_plays(
     lineup = {"navigator": nav, "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
     rec = play_episode(raw_env(games="procedural:2:5", mode="general", max_steps=8), lineup, seed=3, game=0)
     assert rec.metrics["questions"] >= 1
+
+
+def test_soft_counterfactual_targets_regress_the_value_on_the_labels_side():
+    from agents.asking.labels import LabelledSteps
+    from agents.asking.train import soft_targets
+
+    value = torch.tensor([-2.0, 0.4, 0.6, 5.0])
+    hard = (value > 0.5).float()
+    steps = {"counterfactual": LabelledSteps(torch.zeros((4, 3)), hard, ["g"] * 4, value)}
+    assert soft_targets(AskerTrainConfig(), steps)["counterfactual"].y is hard  # off by default
+    soft = soft_targets(AskerTrainConfig(counterfactual_soft=1.0), steps)["counterfactual"]
+    assert torch.allclose(soft.y, torch.sigmoid(value - 0.5)) and torch.equal(soft.y > 0.5, hard > 0.5)
+    assert soft.positives == 2 and 0 < float(soft.y.min()) < float(soft.y.max()) < 1

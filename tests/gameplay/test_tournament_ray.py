@@ -8,8 +8,6 @@ from __future__ import annotations
 import sqlite3
 from pathlib import Path
 
-import pytest
-
 from gameplay.tournament import parse_spec, run_tournament
 
 SPEC = """
@@ -27,17 +25,6 @@ def _rows(out: Path) -> list[tuple]:
         return conn.execute(
             f"SELECT {COLUMNS} FROM episodes ORDER BY lineup, scenario, game_id, seed"
         ).fetchall()
-
-
-@pytest.fixture(scope="module")
-def local_ray():
-    ray = pytest.importorskip("ray")
-    try:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
-    except Exception as exc:  # a sandbox without shared memory, ports...
-        pytest.skip(f"cannot start a local Ray instance: {exc}")
-    yield ray
-    ray.shutdown()
 
 
 def test_ray_backend_matches_local(local_ray, tmp_path: Path) -> None:

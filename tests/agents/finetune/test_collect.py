@@ -107,18 +107,6 @@ def test_local_chunks_play_the_episodes_of_one_batch(navigator):
     assert _moves(moved) != _moves(whole)
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """A local Ray instance (2 CPUs) for the module (skips without ray, or where one cannot start)."""
-    ray = pytest.importorskip("ray")
-    try:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
-    except Exception as exc:  # a sandbox without shared memory, ports...
-        pytest.skip(f"cannot start a local Ray instance: {exc}")
-    yield ray
-    ray.shutdown()
-
-
 def _same(a, b) -> None:
     """Bit-for-bit equal episodes: decisions, rewards, metrics, log-probs, values, stored inputs and
     the co-trained guide's utterances."""

@@ -261,6 +261,14 @@ def _check_rollouts(cfg: GameplayTrainConfig) -> None:
     import_ray()
 
 
+def _check_default_guide(guide: str) -> None:
+    """The default guide is a folder that ``guide-tiny.yaml`` writes: say how to make it when it is missing."""
+    if guide == DEFAULT_GUIDE and not Path(guide.split(":", 1)[1]).exists():
+        raise ScenarioError(
+            f"the default guide {DEFAULT_GUIDE} is not trained yet: {_TRAIN_GUIDE}, or pass --guide template"
+        )
+
+
 def _not_learnable(role: str, name: str) -> ScenarioError:
     return ScenarioError(
         f"train_{role}: the {role} {name!r} cannot learn; give a seq2seq one (--{role} seq2seq:DIR)"
@@ -404,10 +412,11 @@ def _open_run(
     names = {"guide": guide, "questioner": questioner}
     _check(cfg, names)
     torch.set_num_threads(max(1, cfg.threads))
-    out.mkdir(parents=True, exist_ok=True)
     last = out / "last"
     resume = (last / "trainer_state.pt").is_file()
     source = Path(last if resume else resolve_checkpoint(navigator, "navigator")).resolve()
+    _check_default_guide(guide)
+    out.mkdir(parents=True, exist_ok=True)
     model, tok, heads, opt = _trainable(cfg, source)
     rng = torch.Generator().manual_seed(cfg.seed)
     partners = make_partners(
@@ -643,17 +652,6 @@ def main(args: argparse.Namespace) -> int:
     nav = nav.split(":", 1)[1] if nav.startswith("visitron:") else nav
     data = getattr(args, "data", None)
     guide = getattr(args, "guide", None) or cfg.guide
-    if (
-        not getattr(args, "guide", None)
-        and guide == DEFAULT_GUIDE
-        and not Path(guide.split(":", 1)[1]).exists()
-    ):
-        print(
-            f"gameplay train gameplay: the default guide {DEFAULT_GUIDE} is not trained yet: {_TRAIN_GUIDE}, "
-            "or pass --guide template",
-            file=sys.stderr,
-        )
-        return 2
     questioner = getattr(args, "questioner", None) or cfg.questioner
     summary = train(cfg, nav, guide, questioner, Path(args.out), Path(data) if data else None)
     print(

@@ -117,7 +117,7 @@ def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tiny_dims, tmp_path, 
     run = tmp_path / "rl"
     sets = ["learn_asking=true", "iters=2", "batch_size=4", "eval_every=2", "max_steps=6", "threads=1"]
     sets += ["train_games=procedural:1:7", "eval_games=procedural:1:7"]
-    assert cli(["train", "gameplay", "--navigator", str(navigator), "--out", str(run)] + sum((["--set", s] for s in sets), [])) == 0  # fmt: skip
+    assert cli(["train", "gameplay", "--navigator", str(navigator), "--out", str(run), "--guide", "template"] + sum((["--set", s] for s in sets), [])) == 0  # fmt: skip
     questions = {}
     for spec in (f"rl:{run}:0.0", f"rl:{run}:1.0", f"rl:{run}:0.0,budget=1"):
         lineup = make_lineup(f"visitron:{run}", asking=spec)
@@ -223,14 +223,11 @@ def test_the_default_guide_is_the_seq2seq_guide_and_says_how_to_train_it(
     navigator, tmp_path, capsys, monkeypatch
 ):
     from agents.finetune.train import GameplayTrainConfig
+    from gameplay.cli import main as cli
 
     assert GameplayTrainConfig().guide == "seq2seq:runs/guide-tiny"
     monkeypatch.chdir(tmp_path)  # no runs/guide-tiny here
-    args = argparse.Namespace(
-        config=None, data=None, out=str(tmp_path / "o"), navigator=str(navigator), guide=None,
-        questioner=None, overrides=[], show_config=False,
-    )  # fmt: skip
-    assert main(args) == 2
+    assert cli(["train", "gameplay", "--navigator", str(navigator), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "seq2seq:runs/guide-tiny" in err and "guide-tiny.yaml" in err
     assert not (tmp_path / "o").exists()  # refused before any work

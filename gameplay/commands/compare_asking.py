@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from gameplay.threads import THREADS_HELP, limit_threads
 from scenarios.errors import ScenarioError
 
 __all__ = [
@@ -426,6 +427,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-steps", type=int, default=40)
     p.add_argument("--max-turns", type=int, default=20)
     p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
+    p.add_argument("--threads", type=int, default=None, help=THREADS_HELP)
     p.add_argument("--batch-size", type=int, default=16)
     p.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples")
     p.add_argument("--no-progress", action="store_true")
@@ -440,6 +442,9 @@ def run(args: argparse.Namespace) -> int:
     """The ``gameplay compare-asking`` command: prints the path of compare_asking.md."""
     if args.seeds < 1:
         raise CompareAskingError(f"--seeds must be >= 1, got {args.seeds}")
+    if (args.threads or 0) < 0:
+        raise CompareAskingError(f"--threads must be >= 0, got {args.threads}")
+    limit_threads(args.threads)
     points = build_grid(
         every=_list(args.every, "--every", int, DEFAULT_EVERY),
         random=_list(args.random, "--random", float, DEFAULT_RANDOM),

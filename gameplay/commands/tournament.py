@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from gameplay.threads import THREADS_HELP, limit_threads
+
 HELP_SPEC = "tournament spec (YAML): lineups, scenarios, rules, seeds; see scenarios/tournaments/demo.yaml"
 
 
@@ -37,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=16,
         help="episodes in flight per worker (results do not depend on it)",
     )
+    r.add_argument("--threads", type=int, default=None, help=THREADS_HELP)
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=run)
 
@@ -57,6 +60,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.address and args.backend != "ray":
         print("gameplay tournament: --address needs --backend ray", file=sys.stderr)
+        return 2
+    try:
+        limit_threads(args.threads)
+    except ValueError as exc:
+        print(f"gameplay tournament: {exc}", file=sys.stderr)
         return 2
     spec = load_spec(args.spec)
     workers = args.workers if args.workers is not None else (1 if args.backend == "local" else None)

@@ -167,7 +167,9 @@ def ppo_loss(
     has = new["has_oracle"]
     il = new["imitation"][has].mean() if bool(has.any()) else torch.zeros(())
     ent = new["entropy"].mean()
-    loss = pg + cfg.value_coef * vloss - cfg.entropy_coef * ent + imitation * il
+    ask_coef = cfg.ask_entropy_coef if cfg.ask_entropy_coef >= 0 else cfg.entropy_coef
+    coef = torch.where(new["is_ask"], ask_coef, cfg.entropy_coef)  # (N,) the bonus of each decision
+    loss = pg + cfg.value_coef * vloss - (coef * new["entropy"]).mean() + imitation * il
     with torch.no_grad():
         diff = new["logp"] - old
         clipped = (diff.exp() - 1.0).abs() > cfg.ppo_clip

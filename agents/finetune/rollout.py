@@ -492,7 +492,8 @@ def recompute(
     """Run the decoder step of stored decisions again, batched and with grad, under the current weights.
 
     Returns (N,) tensors: ``logp`` of the action taken (the move, or ask/navigate), ``entropy``,
-    ``value``, ``imitation`` (cross-entropy to the oracle's move) and ``has_oracle`` (where that applies).
+    ``value``, ``imitation`` (cross-entropy to the oracle's move), ``has_oracle`` (where that applies)
+    and ``is_ask`` (an ask/navigate decision).
     """
     model.train(False)  # as in collection: no dropout, so unchanged weights give the stored log-probs
     ctx, cmask = _pad_contexts([s.context for s in steps])
@@ -521,6 +522,7 @@ def recompute(
         "value": heads.value(out.attended).squeeze(-1),
         "imitation": -logp.gather(1, oracle.clamp(min=0)[:, None]).squeeze(1),
         "has_oracle": oracle >= 0,
+        "is_ask": is_ask,
     }
 
 

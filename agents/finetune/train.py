@@ -158,6 +158,9 @@ class GameplayTrainConfig:
     "reward cost when an episode ends without STOP (truncated at max_steps or max_turns)"
     learn_asking: bool = False
     "train a binary ask head jointly (general mode; asking is an action that costs question_cost)"
+    ask_entropy_coef: float = -1.0
+    "entropy bonus of the ask/navigate decisions (PPO; < 0 = entropy_coef): a larger one keeps the ask \
+logit exploring when the question cost is close to what a question is worth"
     algorithm: str = "a2c"
     "'a2c' (one step per batch, backprop through the episode) or 'ppo' (clipped surrogate on GAE)"
     ppo_epochs: int = 4
@@ -231,6 +234,10 @@ def _check(cfg: GameplayTrainConfig, partners: dict[str, str]) -> None:
     for name in ("question_cost", "no_stop_penalty", "progress_weight", "success_reward", "partner_lr"):
         if getattr(cfg, name) < 0:
             raise ScenarioError(f"{name} must be >= 0, not {getattr(cfg, name)!r}")
+    if cfg.ask_entropy_coef >= 0 and cfg.algorithm != "ppo":
+        raise ScenarioError(
+            f"ask_entropy_coef needs algorithm: ppo, not {cfg.algorithm!r} (a2c: entropy_coef)"
+        )
     if not 0 < cfg.ppo_clip < 1:
         raise ScenarioError(f"ppo_clip must be in (0, 1), not {cfg.ppo_clip!r}")
     if not 0 <= cfg.gae_lambda <= 1:

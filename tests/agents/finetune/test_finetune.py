@@ -179,6 +179,7 @@ def test_ppo_updates_improve_reward_and_resume(navigator, tmp_path):
         ("no_stop_penalty=-1", "no_stop_penalty must be >= 0"),
         ("train_guide=true", "train_guide: the guide 'template' cannot learn"),
         ("train_questioner=true", "train_questioner: the questioner 'template' cannot learn"),
+        ("ask_entropy_coef=0.2", "ask_entropy_coef needs algorithm: ppo, not 'a2c'"),
     ],
 )
 def test_bad_config_values_are_one_line_errors(tmp_path, capsys, setting, words):

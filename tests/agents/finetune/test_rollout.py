@@ -135,3 +135,15 @@ def test_recompute_gives_back_the_collected_log_probs(navigator, learn_asking):
     torch.testing.assert_close(new["logp"], torch.tensor([d.logp for d in steps]), atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(new["value"], torch.tensor([d.value for d in steps]), atol=1e-5, rtol=1e-5)
     assert bool(new["has_oracle"].any())
+    assert torch.equal(new["is_ask"], torch.tensor([d.ask for d in steps]))
+    if learn_asking:  # ask_entropy_coef adds its own bonus on the ask/navigate decisions only
+        from agents.finetune.losses import ppo_batch, ppo_loss
+
+        batch = ppo_batch(slots, 0.95, 0.95)
+        idx = torch.arange(len(batch))
+        cfgs = [GameplayTrainConfig(algorithm="ppo", learn_asking=True, entropy_coef=0.0, ask_entropy_coef=c)
+                for c in (0.0, 0.5)]  # fmt: skip
+        (l0, _), (l1, _) = (ppo_loss(model, heads, batch, idx, c, 0.0) for c in cfgs)
+        again = recompute(model, heads, batch.steps)
+        bonus = 0.5 * (again["entropy"] * again["is_ask"]).mean()
+        torch.testing.assert_close((l0 - l1).detach(), bonus.detach(), atol=1e-5, rtol=1e-4)

@@ -31,6 +31,7 @@ import torch
 from agents.finetune.partners import LearnablePartner
 from agents.finetune.rollout import GameplayHeads, Played, RewardTerms, play_batch
 from agents.visitron.model import VisitronNavigator
+from gameplay.tournament.runner import start_ray
 from scenarios.errors import ScenarioError
 
 if TYPE_CHECKING:
@@ -179,25 +180,12 @@ def import_ray() -> Any:
     return ray
 
 
-def _ray_init(ray: Any, workers: int, address: str) -> bool:
-    """Connect to ``address``, or start a local instance with ``workers`` CPUs, unless Ray is already
-    running (the tournament's settings); True when it was started here."""
-    if ray.is_initialized():
-        return False
-    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
-    if address:
-        ray.init(address=address, **kwargs)
-    else:
-        ray.init(num_cpus=workers, **kwargs)
-    return True
-
-
 class RayCollector:
     """Collection on ``workers`` Ray actors, one chunk each (module docstring)."""
 
     def __init__(self, spec: WorkerSpec, workers: int, address: str = ""):
         ray = self._ray = import_ray()
-        self._started = _ray_init(ray, workers, address)
+        self._started = start_ray(ray, workers, address)
         actor = ray.remote(num_cpus=1)(RolloutWorker)
         self.actors = [actor.remote(spec) for _ in range(workers)]
 

@@ -42,6 +42,7 @@ __all__ = [
     "run_tournament",
     "BackendError",
     "TaskError",
+    "start_ray",
 ]
 
 BACKENDS = ("local", "ray")
@@ -271,6 +272,20 @@ def _local_results(
         pool.join()
 
 
+def start_ray(ray: Any, num_cpus: int, address: str | None) -> bool:
+    """Connect to the cluster at ``address``, or start a local instance with ``num_cpus`` CPUs, unless
+    Ray is already running; no dashboard, no worker logs on the driver. True when it was started here
+    (so the caller shuts it down)."""
+    if ray.is_initialized():
+        return False
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    if address:
+        ray.init(address=address, **kwargs)
+    else:
+        ray.init(num_cpus=num_cpus, **kwargs)
+    return True
+
+
 def _ray_results(
     spec: dict,
     data_dir: str | None,
@@ -286,18 +301,7 @@ def _ray_results(
         raise BackendError(
             f"--backend ray needs ray ({exc}): pip install 'cvdn-gameplay[ray]' (or pip install ray), or use --backend local"
         ) from None
-    started = False
-    if not ray.is_initialized():
-        kwargs: dict[str, Any] = {
-            "include_dashboard": False,
-            "log_to_driver": False,
-            "configure_logging": False,
-        }
-        if address:
-            ray.init(address=address, **kwargs)
-        else:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, **kwargs)
-        started = True
+    started = start_ray(ray, workers or os.cpu_count() or 1, address)
     try:
         n = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         actor_cls = ray.remote(num_cpus=1)(EpisodeWorker)

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from agents.asking.policies import entropy
 from agents.checkpoints import resolve_checkpoint
 from scenarios.errors import ScenarioError
 
@@ -145,9 +146,8 @@ def uncertainty_rows(probs: np.ndarray | torch.Tensor) -> torch.Tensor:
     """(B, UNCERTAINTY_DIM) the head's optional uncertainty inputs from the navigator's action
     probabilities (B, A): the entropy in nats (halved, about [0, 2]), what ``uncertainty:T`` thresholds,
     and the top probability."""
-    p = torch.as_tensor(np.asarray(probs, dtype=np.float64)).reshape(len(probs), -1)
-    ent = -(p * torch.log(p.clamp_min(1e-12))).sum(dim=1)
-    return torch.stack([ent / 2.0, p.max(dim=1).values], dim=1).float()
+    p = np.asarray(probs, dtype=np.float64).reshape(len(probs), -1)
+    return torch.from_numpy(np.stack([entropy(p) / 2.0, p.max(axis=1)], axis=1)).float()
 
 
 class HeadInputs:

@@ -432,8 +432,8 @@ def _open_run(
     learners = _learners(cfg, partners, names, rng)
     partner_params = [q for p in learners.values() for q in p.model.parameters()]
     partner_opt = torch.optim.AdamW(partner_params, lr=cfg.partner_lr, weight_decay=0.0) if learners else None
-    names = {"guide": guide, "questioner": questioner, "source": str(navigator)}
-    extra = {"gameplay": {**names, "algorithm": cfg.algorithm, "co_trained": sorted(learners)}}
+    origin = {**names, "source": str(navigator)}
+    extra = {"gameplay": {**origin, "algorithm": cfg.algorithm, "co_trained": sorted(learners)}}
     train_set = _make_games(cfg.train_games, data_dir, cfg)
     eval_set = _make_games(cfg.eval_games, data_dir, cfg)
     draw, samples = np.random.default_rng([cfg.seed, 17]), np.random.default_rng([cfg.seed, 19])

@@ -51,7 +51,8 @@ def load_seeds(
     names = set.intersection(*(set(c) for _, c in loaded)) if loaded else set()
     per = []
     for k, cells in loaded:
-        pos = [k.index(x) for x in keys]
+        row_of = {key: i for i, key in enumerate(k)}
+        pos = [row_of[x] for x in keys]
         per.append({n: cells[n][pos] for n in names})
     cells = {n: np.mean([p[n] for p in per], axis=0) for n in names}
     seed_gp = {n: [float(p[n][:, 0].mean()) for p in per] for n in names}

@@ -36,6 +36,7 @@ from gymnasium import spaces
 from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 
+from gameplay.observe import Observer
 from gameplay.render import render_ansi, render_rgb
 from gameplay.state import AGENTS, GameConfig, GameState, GameTables, IllegalActionError
 from gameplay.wrappers import FastAssertOutOfBounds, FastOrderEnforcing
@@ -141,8 +142,7 @@ class raw_env(AECEnv):
         self._rng = np.random.default_rng()
         self._seed: int | None = None
         self.game: GameState | None = None  # the rules object of the episode (not PettingZoo's state())
-        self._cache: dict[tuple, tuple[np.ndarray, str, np.ndarray]] = {}
-        self._guide_cache: dict[tuple, tuple[np.ndarray, str]] = {}
+        self._observer = Observer(self.features, self.config)  # memoised observation arrays
         self._tables: dict[str, GameTables] = {}
         self._state_space: spaces.Box | None = None
 
@@ -200,7 +200,7 @@ class raw_env(AECEnv):
             float(st.goal_dist[st.pos]),
             float(st.in_goal[st.pos]),
         )
-        return np.concatenate([head, self._guide_obs(st)["observation"].ravel()])
+        return np.concatenate([head, self._observer.observe(st, "guide")["observation"].ravel()])
 
     def action_space(self, agent: str) -> spaces.Space:
         return self._act_spaces[agent]
@@ -271,57 +271,7 @@ class raw_env(AECEnv):
 
     # ------------------------------------------------------------------ observations
     def observe(self, agent: str) -> dict:
-        st = self.game
-        if agent == "guide":
-            return self._guide_obs(st)
-        key = (st.game.scan, st.pos, st.heading, st.elevation)
-        cached = self._cache.get(key)
-        if cached is None:
-            cached = (
-                st.relative_candidates(),
-                st.tags_by_direction(),
-                self.features.views(st.game.scan, st.viewpoint),
-            )
-            cached[0].flags.writeable = False
-            if len(self._cache) > 50_000:
-                self._cache.clear()
-            self._cache[key] = cached
-        obs = {
-            "observation": cached[2],
-            "candidates": cached[0],
-            "state": np.array([st.steps, st.turns, st.heading, st.elevation], dtype=np.float32),
-            "target": st.game.target,
-            "dialog": st.dialog_text,
-            "tags": cached[1],
-        }
-        if agent == "navigator":
-            obs["action_mask"] = st.action_mask()
-            obs["action_space"] = self.config.action_space
-        return obs
-
-    def _guide_obs(self, st: GameState) -> dict:
-        key = (st.game.game_id, st.pos, st.heading)
-        cached = self._guide_cache.get(key)
-        if cached is None:
-            if len(self._guide_cache) > 20_000:
-                self._guide_cache.clear()
-            cached = self._guide_cache[key] = self._guide_numbers(st)
-        return {
-            "observation": cached[0],
-            "target": st.game.target,
-            "dialog": st.dialog_text,
-            "question": st.question,
-            "path": cached[1],
-        }
-
-    def _guide_numbers(self, st: GameState) -> tuple[np.ndarray, str]:
-        steps = st.lookahead_steps()
-        num = np.zeros((self.config.lookahead, 5), dtype=np.float32)
-        for k, s in enumerate(steps):
-            dz = {"up": 1.0, "down": -1.0}.get(s["stairs"], 0.0)
-            num[k] = (s["rel_heading"], dz, s["distance"], float(s["in_goal"]), 1.0)
-        num.flags.writeable = False
-        return num, st.guide_path_text(steps)
+        return self._observer.observe(self.game, agent)
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> str | np.ndarray | None:
@@ -340,8 +290,7 @@ class raw_env(AECEnv):
         return render_ansi(self.game) if self.render_mode == "ansi" else render_rgb(self.game)
 
     def close(self) -> None:
-        self._cache.clear()
-        self._guide_cache.clear()
+        self._observer.clear()
 
 
 class TerminateIllegal(wrappers.BaseWrapper):

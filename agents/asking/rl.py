@@ -1,8 +1,10 @@
 """The RL ask logit as an asking policy: ``--asking rl:DIR[:THRESHOLD]``.
 
 ``gameplay train gameplay`` with ``learn_asking: true`` (:mod:`agents.finetune`) trains, jointly with
-the navigator, a linear ask logit on the navigator's attended decoder state ``h~`` and saves it beside
-the navigator as ``gameplay_heads.safetensors``. :class:`RLAsker` plays that logit deterministically:
+the navigator, a linear ask logit on the navigator's attended decoder state ``h~`` (and, with
+``ask_timing`` / ``ask_uncertainty``, the dialog clock / the navigator's move entropy, as
+:class:`agents.asking.head.HeadInputs` assembles them) and saves it beside the navigator as
+``gameplay_heads.safetensors``. :class:`RLAsker` plays that logit deterministically:
 it asks when ``sigmoid(logit) > threshold`` (default 0.5; training samples from the same probability).
 
 The logit reads the decoder state of the navigator it was trained with, so, like
@@ -22,7 +24,7 @@ from torch import nn
 
 from agents.asking.head import HeadInputs, LearnedAsker, navigator_fingerprint
 from agents.checkpoints import resolve_checkpoint
-from agents.finetune.train import HEADS_FILE
+from agents.finetune.train import HEADS_FILE, heads_inputs
 from scenarios.errors import ScenarioError
 
 __all__ = ["RLAsker", "RLAskerError", "HEADS_FILE"]
@@ -49,8 +51,9 @@ class _Logit(nn.Linear):
         return super().forward(attended.float()).squeeze(-1)
 
 
-def _load_logit(folder: Path, spec: str) -> _Logit:
-    """The ask logit saved in ``folder``; refuses a missing or an untrained (initial) one."""
+def _load_logit(folder: Path, spec: str) -> tuple[_Logit, HeadInputs]:
+    """The ask logit saved in ``folder`` and its extra inputs; refuses a missing or an untrained
+    (initial) one."""
     from safetensors.torch import load_file
 
     f = folder / HEADS_FILE
@@ -64,7 +67,7 @@ def _load_logit(folder: Path, spec: str) -> _Logit:
         raise RLAskerError(
             f"rl:{spec}: the ask logit in {f} is untrained (the run had learn_asking off); {_TRAIN}"
         )
-    return _Logit(w, b)
+    return _Logit(w, b), HeadInputs(*heads_inputs(f))
 
 
 class RLAsker(LearnedAsker):
@@ -85,13 +88,12 @@ class RLAsker(LearnedAsker):
         if not 0.0 <= self.threshold <= 1.0:
             raise RLAskerError(f"rl:{checkpoint}: threshold must be in [0, 1], got {self.threshold}")
         folder = resolve_checkpoint(checkpoint, "navigator")
-        self.head = _load_logit(folder, self.checkpoint)
+        self.head, self.inputs = _load_logit(folder, self.checkpoint)
         own = VisitronNavigator.from_pretrained(folder)
-        if int(own.config.decoder_hidden) != self.head.in_dim:
+        if int(own.config.decoder_hidden) + self.inputs.extra != self.head.in_dim:
             raise RLAskerError(
                 f"rl:{checkpoint}: the ask logit has {self.head.in_dim} inputs, the navigator's "
-                f"decoder {own.config.decoder_hidden}"
+                f"decoder {own.config.decoder_hidden} (+ {self.inputs.extra} extra)"
             )
         self.info = {"navigator": self.checkpoint, "navigator_fingerprint": navigator_fingerprint(own)}
         self._checked: weakref.WeakSet[nn.Module] = weakref.WeakSet()
-        self.inputs = HeadInputs()  # the RL logit reads the attended state alone

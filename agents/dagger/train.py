@@ -72,6 +72,9 @@ class DaggerConfig(VisitronConfig):
     "guide mix, ';'-separated NAME=WEIGHT (template, random-answer, seq2seq:DIR)"
     questioners: str = "template"
     "questioner mix, as guides"
+    val_guide: str = "template"
+    "the guide of the validation games that choose the best checkpoint (seq2seq:DIR when the run \
+adapts the navigator to that guide)"
     schedules: str = "every:1; every:2; every:3; every:4=2; every:5; every:6; every:7; every:8; random:0.15; random:0.3; never=1.5"
     "asking-schedule mix (general game-play; every:K asks as regular mode does)"
     lookahead: int = 5
@@ -271,7 +274,7 @@ def _policies(
 
 def _validator(cfg: DaggerConfig, games: Games, model: VisitronNavigator, tok: Any):
     """A function of no arguments: the argmax navigator's metrics on the validation games
-    (regular mode, a question every 4 moves, template questioner and guide)."""
+    (regular mode, a question every 4 moves, template questioner, the ``val_guide`` guide)."""
     from agents.visitron.policy import VisitronNavigatorPolicy
     from gameplay.policy import resolve
 
@@ -279,7 +282,7 @@ def _validator(cfg: DaggerConfig, games: Games, model: VisitronNavigator, tok: A
     lineup = {
         "navigator": nav,
         "questioner": resolve("questioner", "template"),
-        "guide": resolve("guide", "template"),
+        "guide": resolve("guide", cfg.val_guide),
     }
     rules = {"mode": "regular", "ask_every": 4, "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
     runner = _runner(games.val, lineup, min(cfg.batch_envs, len(games.val) * cfg.val_seeds), **rules)

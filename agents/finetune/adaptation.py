@@ -15,11 +15,12 @@ guides); by column, GP(ft-G @ G) - mean GP(ft-X @ G) over the other fine-tuned n
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from gameplay.tournament.seeds import print_report
 
 __all__ = ["load_cells", "load_seeds", "matrix_rows", "main"]
 
@@ -141,12 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("dirs", nargs="+", help="tournament folders with NAVIGATOR@GUIDE lineups (training seeds)")
     p.add_argument("--start", default="start", help="the navigator before fine-tuning")
     a = p.parse_args(argv)
-    try:
-        print("\n".join(matrix_rows(a.dirs, a.start)))
-    except (ValueError, OSError) as e:
-        print(f"agents.finetune.adaptation: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return print_report("agents.finetune.adaptation", lambda: matrix_rows(a.dirs, a.start))
 
 
 if __name__ == "__main__":

@@ -129,7 +129,7 @@ def build_player(spec: WorkerSpec) -> Player:
     cfg = spec.cfg
     model = VisitronNavigator.from_pretrained(spec.navigator)
     tok = load_tokenizer(spec.navigator)
-    heads = load_heads(spec.navigator, model.config.decoder_hidden)
+    heads = load_heads(spec.navigator, model.config.decoder_hidden, cfg.ask_timing, cfg.ask_uncertainty)
     partners = make_partners(spec.guide, spec.questioner)
     names = {"guide": spec.guide, "questioner": spec.questioner}
     learners = _learners(cfg, partners, names, torch.Generator())  # they sample with per-episode rngs

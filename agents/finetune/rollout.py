@@ -1,8 +1,8 @@
 """Lockstep game-play of the navigator being fine-tuned (:mod:`agents.finetune.train`).
 
 Episodes are bare :class:`gameplay.state.GameState` games, one per slot; the partners are asked batched
-each round through the env's own observation builder (:class:`_ObsAdapter`); the navigator decodes one
-batched step for the slots whose turn it is. What a training episode keeps of each decision depends on
+each round through the env's own observation builder (:class:`gameplay.observe.Observer`); the
+navigator decodes one batched step for the slots whose turn it is. What a training episode keeps of each decision depends on
 ``keep``:
 
 - ``"graph"`` (A2C): the log-probability, value, entropy and imitation term with their autograd graph,
@@ -41,6 +41,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from agents.asking.head import HeadInputs
 from agents.finetune.partners import LearnablePartner, Said
 from agents.visitron.features import (
     StepBatch,
@@ -71,14 +72,34 @@ KEEP_NONE, KEEP_GRAPH, KEEP_INPUTS = "none", "graph", "inputs"
 
 
 class GameplayHeads(nn.Module):
-    """Value baseline and (optional) ask logit, both linear on the decoder's attended state h~ (D)."""
+    """Value baseline and (optional) ask logit, both linear on the decoder's attended state h~ (D).
 
-    def __init__(self, d: int):
+    With ``timing`` and/or ``uncertainty`` the ask logit also reads what the learned asking head can
+    read (:class:`agents.asking.head.HeadInputs`): the dialog clock (steps since the last exchange,
+    questions so far, steps taken) and the entropy and top probability of the navigator's move
+    distribution; its input is then (D + ``extra``)."""
+
+    def __init__(self, d: int, timing: bool = False, uncertainty: bool = False):
         super().__init__()
+        self.timing, self.uncertainty = bool(timing), bool(uncertainty)
         self.value = nn.Linear(d, 1)
-        self.ask = nn.Linear(d, 1)
+        self.ask = nn.Linear(d + self.inputs().extra, 1)
         nn.init.zeros_(self.ask.weight)
         nn.init.constant_(self.ask.bias, -1.0)
+
+    def inputs(self) -> HeadInputs:
+        """A fresh :class:`HeadInputs` (its own dialog clocks) for the ask logit's extra inputs."""
+        return HeadInputs(self.timing, self.uncertainty)
+
+    @property
+    def extra(self) -> int:
+        """Ask-logit inputs beside h~."""
+        return self.ask.in_features - self.value.in_features
+
+    def ask_logit(self, attended: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
+        """(B,) the ask logit from h~ (B, D) and the extra input rows (B, extra), when it has any."""
+        x = attended if extra is None or extra.shape[1] == 0 else torch.cat([attended, extra], dim=1)
+        return self.ask(x).squeeze(-1)
 
 
 @dataclass(frozen=True)
@@ -120,13 +141,15 @@ class StoredStep:
     oracle: int  # the oracle's move where it can be imitated, else -1
     logp: float  # log-probability of ``action`` at collection time
     value: float  # value estimate at collection time
+    ask_in: torch.Tensor | None = None  # (E,) an ask decision's extra ask-logit inputs (GameplayHeads)
 
 
 class _Slot:
     """One episode in flight: its GameState (``env``), the navigator's decoder state and its trajectory."""
 
-    def __init__(self, env: Any, rng: torch.Generator | None = None):
+    def __init__(self, env: Any, rng: torch.Generator | None = None, index: int = 0):
         self.env = env
+        self.index = index  # its place in the batch (the key of its dialog clock)
         self.rng = rng  # the episode's own sampling generator (None: greedy)
         self.key: tuple[str, str] | None = None
         self.context: torch.Tensor | None = None  # (S, D) encoder output projected, no grad
@@ -182,6 +205,7 @@ class _Play:
     keep: str
     terms: RewardTerms
     ask_action: int  # gameplay.state.ASK
+    inputs: HeadInputs | None = None  # the ask logit's extra inputs, with the batch's dialog clocks
 
 
 def _encode(model: VisitronNavigator, tok: Any, slots: list[_Slot], obs: list[dict]) -> None:
@@ -233,13 +257,13 @@ def play_batch(
     one per episode, or one that seeds them; argmax when None) and asks with ``heads.ask`` when
     ``learn_asking``. ``keep`` says what each decision leaves for the loss (module docstring);
     ``terms`` shapes the reward (default: the env's own). Returns the finished slots in input order."""
-    from gameplay.env import raw_env
+    from gameplay.observe import Observer
     from gameplay.state import ASK
 
-    play = _Play(model, tok, heads, rng is not None, learn_asking, keep, terms or RewardTerms(), ASK)
+    inputs = heads.inputs() if heads is not None and learn_asking else None
+    play = _Play(model, tok, heads, rng is not None, learn_asking, keep, terms or RewardTerms(), ASK, inputs)
     slots = _start(partners, games, features, rules, episodes, _episode_rngs(rng, len(episodes)))
-    obs_of = raw_env.observe  # reuse the env's observation builder on a light adapter
-    adapters = [_ObsAdapter(s.env, features, rules) for s in slots]
+    observer = Observer(features, rules)  # what the env would show each role
     with torch.enable_grad() if keep == KEEP_GRAPH else torch.no_grad():
         while True:
             live = [i for i, s in enumerate(slots) if not s.env.done]
@@ -251,14 +275,14 @@ def play_batch(
             for role in ("questioner", "guide"):
                 idx = by.get(role, [])
                 if idx:
-                    obs = [obs_of(adapters[i], role) for i in idx]
+                    obs = [observer.observe(slots[i].env, role) for i in idx]
                     acts = partners[role].act(obs, [{} for _ in idx], idx)
                     _note_said(partners[role], role, [slots[i] for i in idx])
                     for i, a in zip(idx, acts):
                         _apply(slots[i], a, play.terms)
             idx = by.get("navigator", [])
             if idx:
-                nav_obs = [obs_of(adapters[i], "navigator") for i in idx]
+                nav_obs = [observer.observe(slots[i].env, "navigator") for i in idx]
                 _navigate(play, [slots[i] for i in idx], nav_obs)
     return slots
 
@@ -290,9 +314,9 @@ def _start(
     from gameplay.state import GameState
 
     slots = []
-    for (g, _), rng in zip(episodes, rngs):
+    for k, ((g, _), rng) in enumerate(zip(episodes, rngs)):
         game = games.games[g]
-        slots.append(_Slot(GameState(games.scene(game), game, rules, features), rng))
+        slots.append(_Slot(GameState(games.scene(game), game, rules, features), rng, k))
     for p in {id(p): p for p in partners.values()}.values():
         p.reset([seed for _, seed in episodes], list(range(len(episodes))))
         if isinstance(p, LearnablePartner):
@@ -366,11 +390,12 @@ def _stored(
     oracle: int,
     lp: float,
     v: float,
+    ask_in: torch.Tensor | None = None,
 ) -> StoredStep:
     """Row ``i`` of a batched decoder step as a :class:`StoredStep`."""
     rows = (step.pano, step.cand, step.mask, step.bits, state.h, state.c, state.prev)
     pano, cand, mask, bits, h, c, prev = (r[i].clone() for r in rows)  # not views: a step pickles alone
-    return StoredStep(s.context, pano, cand, mask, bits, h, c, prev, ask, action, oracle, lp, v)
+    return StoredStep(s.context, pano, cand, mask, bits, h, c, prev, ask, action, oracle, lp, v, ask_in)
 
 
 def _ask_decisions(
@@ -378,20 +403,23 @@ def _ask_decisions(
     slots: list[_Slot],
     obs: list[dict],
     attended: torch.Tensor,
+    probs: torch.Tensor,
     value: torch.Tensor | None,
     step: StepBatch,
     state: DecoderState,
 ) -> torch.Tensor:
     """(B,) whether each slot asks (where ASK is legal), sampled from the ask head when ``learn_asking``;
-    each such decision is kept as ``play.keep`` says."""
+    each such decision is kept as ``play.keep`` says. The ask logit's dialog clocks see every decision."""
     b = len(slots)
     ask = torch.zeros(b, dtype=torch.bool)
-    if not play.learn_asking or play.heads is None:
+    if not play.learn_asking or play.heads is None or play.inputs is None:
         return ask
+    clock = play.inputs.clock(obs, [s.index for s in slots])  # (B, 3) or None; advances the clocks
+    extra = play.inputs.assemble(attended.new_zeros((b, 0)), probs.detach().numpy(), clock)  # (B, E)
     can = torch.tensor([bool(o["action_mask"][play.ask_action]) for o in obs])
     if not can.any():
         return ask
-    a_logit = play.heads.ask(attended).squeeze(-1)  # (B,)
+    a_logit = play.heads.ask_logit(attended, extra)  # (B,)
     u = torch.full((b,), 0.5)
     for i in can.nonzero().flatten().tolist() if play.sample else []:  # only where ASK is legal
         u[i] = torch.rand((), generator=slots[i].rng)
@@ -405,7 +433,8 @@ def _ask_decisions(
             s.values.append(value[i])
             s.ents.append(_bernoulli_entropy(a_logit[i]))
         else:
-            s.steps.append(_stored(s, step, state, i, True, int(ask[i]), -1, float(lp), float(value[i])))
+            row = extra[i].clone() if extra.shape[1] else None
+            s.steps.append(_stored(s, step, state, i, True, int(ask[i]), -1, float(lp), float(value[i]), row))
         s.rewards.append(0.0)
     return ask
 
@@ -462,7 +491,7 @@ def _navigate(play: _Play, slots: list[_Slot], obs: list[dict]) -> None:
     logp = torch.log_softmax(out.logits, dim=-1)  # (B, A)
     probs = logp.exp()
     value = play.heads.value(out.attended).squeeze(-1) if play.keep != KEEP_NONE else None  # (B,)
-    ask = _ask_decisions(play, slots, obs, out.attended, value, step, state)
+    ask = _ask_decisions(play, slots, obs, out.attended, probs, value, step, state)
     acts = _moves(play, slots, probs.detach())
     prev = model.next_prev(step, acts)
     for i, s in enumerate(slots):
@@ -513,7 +542,11 @@ def recompute(
     is_ask = torch.tensor([s.ask for s in steps])
     act = torch.tensor([s.action for s in steps])
     oracle = torch.tensor([s.oracle for s in steps])
-    a_logit = heads.ask(out.attended).squeeze(-1)  # (N,)
+    extra = None
+    if heads.extra:  # the stored inputs of ask decisions (zeros on moves, whose ask logit is unused)
+        zero = torch.zeros(heads.extra)
+        extra = torch.stack([s.ask_in if s.ask_in is not None else zero for s in steps])  # (N, E)
+    a_logit = heads.ask_logit(out.attended, extra)  # (N,)
     ask_lp = torch.where(act == 1, F.logsigmoid(a_logit), F.logsigmoid(-a_logit))
     move_lp = logp.gather(1, act[:, None]).squeeze(1)
     return {
@@ -524,28 +557,6 @@ def recompute(
         "has_oracle": oracle >= 0,
         "is_ask": is_ask,
     }
-
-
-class _ObsAdapter:
-    """Just enough of :class:`gameplay.env.raw_env` for its ``observe`` to run on a bare GameState
-    (relies on raw_env's private caches and helpers: keep in step with gameplay/env.py)."""
-
-    def __init__(self, state: Any, features: Any, rules: Any):
-        self.game = state
-        self.features = features
-        self.config = rules
-        self._cache: dict = {}
-        self._guide_cache: dict = {}
-
-    def _guide_numbers(self, st: Any):
-        from gameplay.env import raw_env
-
-        return raw_env._guide_numbers(self, st)
-
-    def _guide_obs(self, st: Any):
-        from gameplay.env import raw_env
-
-        return raw_env._guide_obs(self, st)
 
 
 def _metrics(played: Sequence[Played]) -> dict[str, float]:

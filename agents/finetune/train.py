@@ -47,7 +47,9 @@ seq2seq model is an error.
 RMM), so the guide's answers shape the navigator's input. With ``learn_asking: true`` the game is in
 ``general`` mode and a binary ask head (a linear logit on ``h~``) is trained jointly: at each move
 where ASK is legal the navigator first samples ask / navigate, asking costs ``question_cost``, and
-the policy gradient trades goal progress against questions (sweep ``question_cost``). The ask head is
+the policy gradient trades goal progress against questions (sweep ``question_cost``). With
+``ask_timing`` / ``ask_uncertainty`` the logit also reads the dialog clock / the navigator's move
+entropy and top probability (:class:`agents.asking.head.HeadInputs`, as the learned head). The ask head is
 stored beside the navigator as ``gameplay_heads.safetensors``; ``--navigator visitron:DIR`` loads the
 navigator alone (it never asks by itself).
 
@@ -158,6 +160,12 @@ class GameplayTrainConfig:
     "reward cost when an episode ends without STOP (truncated at max_steps or max_turns)"
     learn_asking: bool = False
     "train a binary ask head jointly (general mode; asking is an action that costs question_cost)"
+    ask_timing: bool = False
+    "the ask logit also reads the dialog clock (steps since the last exchange, questions so far, steps \
+taken), as a learned head with timing_features does: it can learn when an answer is used up"
+    ask_uncertainty: bool = False
+    "the ask logit also reads the entropy and top probability of the navigator's move distribution \
+(what uncertainty:T thresholds), as a learned head with uncertainty_features does"
     ask_entropy_coef: float = -1.0
     "entropy bonus of the ask/navigate decisions (PPO; < 0 = entropy_coef): a larger one keeps the ask \
 logit exploring when the question cost is close to what a question is worth"
@@ -238,6 +246,9 @@ def _check(cfg: GameplayTrainConfig, partners: dict[str, str]) -> None:
         raise ScenarioError(
             f"ask_entropy_coef needs algorithm: ppo, not {cfg.algorithm!r} (a2c: entropy_coef)"
         )
+    for name in ("ask_timing", "ask_uncertainty"):
+        if getattr(cfg, name) and not cfg.learn_asking:
+            raise ScenarioError(f"{name} is an input of the ask logit: it needs learn_asking: true")
     if not 0 < cfg.ppo_clip < 1:
         raise ScenarioError(f"ppo_clip must be in (0, 1), not {cfg.ppo_clip!r}")
     if not 0 <= cfg.gae_lambda <= 1:
@@ -330,15 +341,30 @@ def _learners(
 
 
 # ----------------------------------------------------------------------------- checkpoints
-def load_heads(path: str | Path, d: int) -> GameplayHeads:
-    """The value/ask heads saved beside a fine-tuned navigator (fresh ones when absent)."""
+def load_heads(path: str | Path, d: int, timing: bool = False, uncertainty: bool = False) -> GameplayHeads:
+    """The value/ask heads saved beside a fine-tuned navigator (fresh ones when absent), with an ask
+    logit on h~ plus the inputs asked for. A saved ask logit on other inputs is not taken: it starts
+    fresh (the value head is still loaded)."""
     from safetensors.torch import load_file
 
-    heads = GameplayHeads(d)
+    heads = GameplayHeads(d, timing, uncertainty)
     f = Path(path) / HEADS_FILE
     if f.is_file():
-        heads.load_state_dict(load_file(str(f)))
+        saved = load_file(str(f))
+        if saved["ask.weight"].shape != heads.ask.weight.shape or heads_inputs(f) != (timing, uncertainty):
+            saved = {k: v for k, v in saved.items() if not k.startswith("ask.")}
+            saved.update({f"ask.{k}": v for k, v in heads.ask.state_dict().items()})
+        heads.load_state_dict(saved)
     return heads
+
+
+def heads_inputs(path: str | Path) -> tuple[bool, bool]:
+    """(timing, uncertainty): the extra inputs of the ask logit saved in a heads file."""
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as f:
+        meta = f.metadata() or {}
+    return meta.get("ask_timing") == "true", meta.get("ask_uncertainty") == "true"
 
 
 @dataclass
@@ -380,7 +406,11 @@ def _save(run: _Run, path: Path, extra: dict[str, Any]) -> None:
 
     run.model.save_pretrained(path, run.tok, extra=extra)
     heads = {k: v.detach().contiguous() for k, v in run.heads.state_dict().items()}
-    save_file(heads, str(path / HEADS_FILE))
+    meta = {
+        "ask_timing": str(run.heads.timing).lower(),
+        "ask_uncertainty": str(run.heads.uncertainty).lower(),
+    }
+    save_file(heads, str(path / HEADS_FILE), metadata=meta)
     for role, p in run.learners.items():
         p.model.save_pretrained(path / role, extra={"gameplay": {"navigator": str(path), "iter": run.it}})
 
@@ -395,7 +425,7 @@ def _trainable(
     tok = load_tokenizer(str(src))
     with torch.random.fork_rng(devices=[]):  # fresh heads are drawn from the run's seed, not torch's state
         torch.manual_seed(cfg.seed)
-        heads = load_heads(src, model.config.decoder_hidden)
+        heads = load_heads(src, model.config.decoder_hidden, cfg.ask_timing, cfg.ask_uncertainty)
     for p in model.bert.parameters():
         p.requires_grad_(False)
     for mod in (model.vis_proj, model.ctx_proj, model.h0):

@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from gameplay.tournament.stats import bootstrap_ci, game_means, paired_bootstrap
 
-__all__ = ["pooled_means", "seed_table", "main"]
+__all__ = ["pooled_means", "seed_table", "print_report", "main"]
 
 METRICS = ("gp", "sr", "spl", "ndtw", "questions")
 
@@ -85,18 +85,25 @@ def _paired(games: Mapping[str, Mapping[tuple, float]], name: str, reference: st
     return f"{t.diff.mean:+.2f} [{t.diff.lo:+.2f}, {t.diff.hi:+.2f}]"
 
 
+def print_report(prog: str, lines: Callable[[], Iterable[str]]) -> int:
+    """Print the lines of a report over result folders; bad input (a missing folder, an unknown lineup:
+    ValueError or OSError) is one line on stderr that names the tool, and status 2."""
+    try:
+        print("\n".join(lines()))
+    except (ValueError, OSError) as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m gameplay.tournament.seeds", description=__doc__)
     p.add_argument("dirs", nargs="+", help="tournament folders, one per training seed")
     p.add_argument("--reference", default=None, help="lineup the others are paired against")
     p.add_argument("--metrics", default=",".join(METRICS), help="comma-separated metric columns")
     a = p.parse_args(argv)
-    try:
-        print("\n".join(seed_table(a.dirs, a.reference, [m for m in a.metrics.split(",") if m])))
-    except (ValueError, OSError) as e:
-        print(f"gameplay.tournament.seeds: {e}", file=sys.stderr)
-        return 2
-    return 0
+    metrics = [m for m in a.metrics.split(",") if m]
+    return print_report("gameplay.tournament.seeds", lambda: seed_table(a.dirs, a.reference, metrics))
 
 
 if __name__ == "__main__":

@@ -208,6 +208,25 @@ def test_train_command_lowers_loss_saves_and_resumes(tmp_path):
     assert main(["train", "dagger", "--config", str(cfg), "--out", str(out), "--set", "lr=0.1"]) == 2
 
 
+def test_val_guide_is_the_guide_of_the_validation_games(tmp_path):
+    """The same training (same seed) validated with another guide logs other validation figures."""
+    from gameplay.cli import main
+
+    cfg = _small_config(tmp_path / "c.yaml", rounds=3)
+    logged = {}
+    for guide in ("template", "random-answer"):
+        out = tmp_path / guide
+        assert (
+            main(["train", "dagger", "--config", str(cfg), "--out", str(out), "--set", f"val_guide={guide}"])
+            == 0
+        )
+        rows = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
+        logged[guide] = rows[-1]
+    assert logged["template"]["loss"] == logged["random-answer"]["loss"]  # the same training
+    val = [{k: v for k, v in r.items() if k.startswith("val")} for r in logged.values()]
+    assert val[0] and val[0] != val[1]
+
+
 def test_lr_decays_linearly_with_the_run_progress():
     cfg = dagger.DaggerConfig(lr=1.0, lr_final=0.1)
     assert [round(dagger.lr_at(p, cfg), 6) for p in (0, 0.5, 1, 2)] == [1.0, 0.55, 0.1, 0.1]
@@ -261,6 +280,7 @@ def test_seed_table_averages_seeds_per_episode_and_pairs_with_the_follower(tmp_p
         ("rounds=x", "rounds"),
         ("guides=template=x", "'x'"),
         ("guides=nosuchguide", "nosuchguide"),
+        ("val_guide=nosuchguide", "nosuchguide"),
         ("visited_channel=true", "visited_channel"),
         ("batch_size=0", "batch_size"),
     ],

@@ -14,6 +14,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
 from agents.finetune.train import HEADS_FILE, GameplayTrainConfig, main, train  # noqa: E402
+from scenarios.errors import ScenarioError  # noqa: E402
 
 GAMES = "procedural:2:7"
 
@@ -149,6 +150,56 @@ def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tiny_dims, tmp_path, 
         resolve("asking", f"rl:{fresh}")
 
 
+def test_rl_ask_logit_with_clock_and_uncertainty_asks_in_play_as_in_training(navigator, tmp_path):
+    """``ask_timing`` / ``ask_uncertainty``: the logit on h~ plus the dialog clock and the move entropy is
+    saved with its inputs, and ``rl:RUN`` played in the env asks at the same steps as the trainer's own
+    greedy evaluation (its clock and entropy are computed the same way in both); a resumed run or one
+    started from a run with another ask logit keeps a logit of the right width."""
+    from safetensors.torch import load_file, save_file
+
+    from agents.finetune.rollout import play_batch
+    from agents.finetune.train import _make_games, heads_inputs, load_heads, make_partners
+    from agents.text import load_tokenizer
+    from agents.visitron.model import VisitronNavigator
+    from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
+    from gameplay.policy import make_lineup
+
+    with pytest.raises(ScenarioError, match="ask_timing .*learn_asking"):
+        train(_cfg(ask_timing=True), navigator, "template", "template", tmp_path / "bad", progress=False)
+    out = tmp_path / "clock"
+    cfg = _cfg(iters=1, learn_asking=True, ask_timing=True, ask_uncertainty=True, max_steps=10)
+    train(cfg, navigator, "template", "template", out, progress=False)
+    f = out / "best" / HEADS_FILE
+    assert heads_inputs(f) == (True, True)
+    state = load_file(str(f))
+    d = VisitronNavigator.from_pretrained(out / "best").config.decoder_hidden
+    assert state["ask.weight"].shape == (1, d + 5)
+    # an ask logit that fires once an answer is 3 steps old, or when the moves are uncertain
+    w = torch.zeros(1, d + 5)
+    w[0, d], w[0, d + 3] = 10.0, 1.0  # steps since the last exchange / 10, entropy / 2
+    state["ask.weight"], state["ask.bias"] = w, torch.tensor([-3.2])
+    save_file(state, str(f), metadata={"ask_timing": "true", "ask_uncertainty": "true"})
+
+    model = VisitronNavigator.from_pretrained(out / "best")
+    tok = load_tokenizer(str(out / "best"))
+    heads = load_heads(out / "best", d, True, True)
+    torch.testing.assert_close(heads.ask.weight, w)
+    games = _make_games("procedural:2:7", None, _cfg(learn_asking=True, max_steps=10))
+    episodes = [(0, 0), (1, 1), (2, 2)]
+    slots = play_batch(model, tok, heads, make_partners("template", "template"), *games, episodes, None, True)
+    trained = [(s.env.turns, list(s.env.record().trajectory)) for s in slots]
+    lineup = make_lineup(f"visitron:{out / 'best'}", asking=f"rl:{out / 'best'}")
+    env = lambda: raw_env(games="procedural:2:7", max_steps=10, mode="general")  # noqa: E731
+    recs = BatchRunner(env, lineup, batch_size=3).run(episodes)
+    played = [(int(r.metrics["questions"]), list(r.trajectory)) for r in recs]
+    assert played == trained and 0 < sum(q for q, _ in played) < sum(len(t) for _, t in played)
+    # started from that run without the extra inputs: the value head is taken, the ask logit is fresh
+    plain = load_heads(out / "best", d)
+    assert plain.ask.weight.shape == (1, d) and not plain.ask.weight.any()
+    torch.testing.assert_close(plain.value.weight, heads.value.weight)
+
+
 def test_ppo_updates_improve_reward_and_resume(navigator, tmp_path):
     """PPO with the issue-17 reward (a no-stop penalty): a few updates raise the held-out reward; a
     rerun with more updates resumes from last/ and logs only the new ones."""
@@ -213,8 +264,19 @@ def test_shipped_configs_load_and_pass_the_checks():
     names = {"guide": "template", "questioner": "template"}
     tiny = load_config(GameplayTrainConfig, configs / "gameplay-tiny.yaml")
     ppo = load_config(GameplayTrainConfig, configs / "gameplay-ppo-tiny.yaml")
-    for cfg in (tiny, ppo):
+    ask = load_config(GameplayTrainConfig, configs / "gameplay-ask-tiny.yaml")
+    for cfg in (tiny, ppo, ask):
         _check(cfg, names)
+    # the asking recipe is the PPO recipe with the RL ask logit (clock and entropy inputs), template guide
+    assert (ask.learn_asking, ask.ask_timing, ask.ask_uncertainty, ask.guide) == (
+        True,
+        True,
+        True,
+        "template",
+    )
+    same = {k: v for k, v in vars(ppo).items() if k not in ("mode", "learn_asking", "ask_timing", "ask_uncertainty",
+            "question_cost", "heads_lr", "time_limit_min", "guide")}  # fmt: skip
+    assert same == {k: v for k, v in vars(ask).items() if k in same}
     # gameplay-tiny.yaml (the published A2C runs) keeps the env's own reward
     assert (tiny.algorithm, tiny.no_stop_penalty, tiny.success_reward) == ("a2c", 0.0, 3.0)
     assert (ppo.algorithm, ppo.no_stop_penalty) == ("ppo", 1.0)

@@ -108,8 +108,8 @@ def test_each_question_costs_question_cost(house):
     assert r.total == pytest.approx(2.0 * gp - 2 * 0.25 + (5.0 if _dist(r) < 3 else 0.0))
 
 
-@pytest.mark.parametrize("learn_asking", [False, True])
-def test_recompute_gives_back_the_collected_log_probs(navigator, learn_asking):
+@pytest.mark.parametrize("learn_asking,extra", [(False, False), (True, False), (True, True)])
+def test_recompute_gives_back_the_collected_log_probs(navigator, learn_asking, extra):
     pytest.importorskip("transformers")
     from agents.finetune.rollout import GameplayHeads, play_batch, recompute
     from agents.finetune.train import GameplayTrainConfig, _make_games, make_partners
@@ -118,7 +118,7 @@ def test_recompute_gives_back_the_collected_log_probs(navigator, learn_asking):
 
     model = VisitronNavigator.from_pretrained(navigator)
     tok = load_tokenizer(str(navigator))
-    heads = GameplayHeads(model.config.decoder_hidden)
+    heads = GameplayHeads(model.config.decoder_hidden, timing=extra, uncertainty=extra)
     torch.nn.init.normal_(heads.ask.weight, std=0.5)  # asks now and then
     cfg = GameplayTrainConfig(max_steps=6, learn_asking=learn_asking)
     games = _make_games("procedural:2:7", None, cfg)
@@ -130,6 +130,8 @@ def test_recompute_gives_back_the_collected_log_probs(navigator, learn_asking):
     steps = [d for s in slots for d in s.steps]
     assert all(len(s.steps) == len(s.rewards) for s in slots) and steps
     assert any(d.ask for d in steps) == learn_asking
+    # the ask decisions keep the logit's extra inputs (clock 3 + uncertainty 2), the moves none
+    assert all((d.ask_in is not None and d.ask_in.shape == (5,)) == (d.ask and extra) for d in steps)
     new = recompute(model, heads, steps)
     assert new["logp"].requires_grad
     torch.testing.assert_close(new["logp"], torch.tensor([d.logp for d in steps]), atol=1e-5, rtol=1e-5)

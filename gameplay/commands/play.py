@@ -15,6 +15,7 @@ from gameplay.play import BatchRunner, play_episode
 from gameplay.policy import make_lineup
 from gameplay.record import EpisodeRecord
 from gameplay.state import GameConfig
+from gameplay.threads import THREADS_HELP, limit_threads
 from scenarios.sets import load_game_set
 
 SUMMARY_KEYS = ("gp", "spl", "sr", "osr", "ndtw", "questions", "steps")
@@ -97,6 +98,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="directory for records.jsonl (one JSON record per episode) and summary.json",
     )
+    p.add_argument("--threads", type=int, default=None, help=THREADS_HELP)
     p.set_defaults(func=run)
 
 
@@ -142,6 +144,11 @@ def run(args: argparse.Namespace) -> int:
         GameConfig(**rules)  # the rules' own checks, before any game is loaded
     except ValueError as exc:
         print(f"gameplay play: {_option_of(str(exc))}{exc}", file=sys.stderr)
+        return 2
+    try:
+        limit_threads(getattr(args, "threads", None))  # before any agent loads torch
+    except ValueError as exc:
+        print(f"gameplay play: {exc}", file=sys.stderr)
         return 2
     games = load_game_set(args.games, args.data)
     if args.asking is not None and args.mode != "general":

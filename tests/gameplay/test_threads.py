@@ -32,5 +32,21 @@ def test_a_negative_thread_count_is_a_one_line_error(tmp_path, capsys):
     spec.write_text("name: t\nscenarios: [procedural:1]\nlineups:\n  - {name: a, navigator: random}\n")
     assert main(["tournament", "run", str(spec), "--out", str(tmp_path / "o"), "--threads", "-1"]) == 2
     assert main(["compare-asking", "--out", str(tmp_path / "c"), "--threads", "-1"]) == 2
+    assert main(["play", "--games", "procedural:1", "--threads", "-1"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 2 and err.count("--threads must be >= 0") == 2
+    assert err.count("\n") == 3 and err.count("--threads must be >= 0") == 3
+
+
+def test_play_threads_limits_the_process(monkeypatch, capsys):
+    import sys
+
+    torch = sys.modules.get("torch")
+    before = torch.get_num_threads() if torch is not None else None
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
+    try:
+        assert main(["play", "--games", "procedural:1", "--max-steps", "2", "--threads", "1"]) == 0
+        assert os.environ["OMP_NUM_THREADS"] == "1" and "gp" in capsys.readouterr().out
+    finally:
+        if torch is not None:
+            torch.set_num_threads(before)

@@ -10,7 +10,9 @@ from __future__ import annotations
 import os
 import sys
 
-__all__ = ["limit_threads", "THREADS_HELP"]
+from scenarios.errors import ScenarioError
+
+__all__ = ["limit_threads", "ThreadsError", "THREADS_HELP"]
 
 THREADS_HELP = (
     "intra-op threads per process (default: the libraries' own, one per core); "
@@ -18,14 +20,18 @@ THREADS_HELP = (
 )
 
 
+class ThreadsError(ScenarioError):
+    """A negative ``--threads`` (the command line reports it in one line, status 2)."""
+
+
 def limit_threads(n: int | None) -> None:
     """Run this process and the workers it starts with ``n`` threads (None or 0: leave the defaults):
     ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS``, which child processes and Ray actors inherit, and torch's
-    own setting when torch is already loaded. Raises ValueError for a negative ``n``."""
+    own setting when torch is already loaded. Raises :class:`ThreadsError` (a ValueError) for a negative ``n``."""
     if n is None or n == 0:
         return
     if n < 0:
-        raise ValueError(f"--threads must be >= 0, not {n}")
+        raise ThreadsError(f"--threads must be >= 0, not {n}")
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(n)
     torch = sys.modules.get("torch")

@@ -24,7 +24,7 @@ from torch import nn
 
 from agents.asking.head import HeadInputs, LearnedAsker, navigator_fingerprint
 from agents.checkpoints import resolve_checkpoint
-from agents.finetune.train import HEADS_FILE, heads_inputs
+from agents.finetune.train import HEADS_FILE, read_heads
 from scenarios.errors import ScenarioError
 
 __all__ = ["RLAsker", "RLAskerError", "HEADS_FILE"]
@@ -54,12 +54,10 @@ class _Logit(nn.Linear):
 def _load_logit(folder: Path, spec: str) -> tuple[_Logit, HeadInputs]:
     """The ask logit saved in ``folder`` and its extra inputs; refuses a missing or an untrained
     (initial) one."""
-    from safetensors.torch import load_file
-
     f = folder / HEADS_FILE
     if not f.is_file():
         raise RLAskerError(f"rl:{spec}: {folder} holds no {HEADS_FILE} (no RL ask logit); {_TRAIN}")
-    state = load_file(str(f))
+    state, inputs = read_heads(f)
     if "ask.weight" not in state or "ask.bias" not in state:
         raise RLAskerError(f"rl:{spec}: {f} has no ask logit (ask.weight, ask.bias)")
     w, b = state["ask.weight"].float(), state["ask.bias"].float()
@@ -67,7 +65,7 @@ def _load_logit(folder: Path, spec: str) -> tuple[_Logit, HeadInputs]:
         raise RLAskerError(
             f"rl:{spec}: the ask logit in {f} is untrained (the run had learn_asking off); {_TRAIN}"
         )
-    return _Logit(w, b), HeadInputs(*heads_inputs(f))
+    return _Logit(w, b), HeadInputs(*inputs)
 
 
 class RLAsker(LearnedAsker):

@@ -17,7 +17,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-from gameplay.tournament.seeds import pooled_means, print_report
+from gameplay.tournament.seeds import pooled_tables, print_report
 from gameplay.tournament.stats import bootstrap_ci
 
 __all__ = ["COST_LINEUP", "cost_points", "cost_table", "plot_costs", "main"]
@@ -41,12 +41,13 @@ def _costs(dirs: Sequence[str | Path]) -> list[tuple[float, str, list[str]]]:
 
 def cost_points(dirs: Sequence[str | Path]) -> list[dict]:
     """Per cost: ``{"cost", "folders", metric: (mean, lo, hi) ...}`` pooled over the folders that have it."""
-    points = []
+    points, tables = [], {}
     for cost, name, have in _costs(dirs):
+        if tuple(have) not in tables:  # most costs are in the same folders: read those once
+            tables[tuple(have)] = pooled_tables(have, METRICS)
         row: dict = {"cost": cost, "folders": len(have)}
         for metric in METRICS:
-            pooled, _ = pooled_means(have, metric)
-            ci = bootstrap_ci(list(pooled[name].values()))
+            ci = bootstrap_ci(list(tables[tuple(have)][metric][0][name].values()))
             row[metric] = (ci.mean, ci.lo, ci.hi)
         points.append(row)
     return points

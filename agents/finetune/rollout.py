@@ -412,7 +412,7 @@ def _ask_decisions(
     each such decision is kept as ``play.keep`` says. The ask logit's dialog clocks see every decision."""
     b = len(slots)
     ask = torch.zeros(b, dtype=torch.bool)
-    if not play.learn_asking or play.heads is None or play.inputs is None:
+    if play.inputs is None:  # no ask logit in this play (learn_asking off, or no heads)
         return ask
     clock = play.inputs.clock(obs, [s.index for s in slots])  # (B, 3) or None; advances the clocks
     extra = play.inputs.assemble(attended.new_zeros((b, 0)), probs.detach().numpy(), clock)  # (B, E)

@@ -345,26 +345,25 @@ def load_heads(path: str | Path, d: int, timing: bool = False, uncertainty: bool
     """The value/ask heads saved beside a fine-tuned navigator (fresh ones when absent), with an ask
     logit on h~ plus the inputs asked for. A saved ask logit on other inputs is not taken: it starts
     fresh (the value head is still loaded)."""
-    from safetensors.torch import load_file
-
     heads = GameplayHeads(d, timing, uncertainty)
     f = Path(path) / HEADS_FILE
     if f.is_file():
-        saved = load_file(str(f))
-        if saved["ask.weight"].shape != heads.ask.weight.shape or heads_inputs(f) != (timing, uncertainty):
+        saved, inputs = read_heads(f)
+        if inputs != (timing, uncertainty):
             saved = {k: v for k, v in saved.items() if not k.startswith("ask.")}
             saved.update({f"ask.{k}": v for k, v in heads.ask.state_dict().items()})
         heads.load_state_dict(saved)
     return heads
 
 
-def heads_inputs(path: str | Path) -> tuple[bool, bool]:
-    """(timing, uncertainty): the extra inputs of the ask logit saved in a heads file."""
+def read_heads(path: str | Path) -> tuple[dict[str, torch.Tensor], tuple[bool, bool]]:
+    """(the tensors, (timing, uncertainty): the extra inputs of its ask logit) of a heads file."""
     from safetensors import safe_open
 
     with safe_open(str(path), framework="pt") as f:
         meta = f.metadata() or {}
-    return meta.get("ask_timing") == "true", meta.get("ask_uncertainty") == "true"
+        state = {k: f.get_tensor(k) for k in f.keys()}
+    return state, (meta.get("ask_timing") == "true", meta.get("ask_uncertainty") == "true")
 
 
 @dataclass

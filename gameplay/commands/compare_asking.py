@@ -442,10 +442,7 @@ def run(args: argparse.Namespace) -> int:
     """The ``gameplay compare-asking`` command: prints the path of compare_asking.md."""
     if args.seeds < 1:
         raise CompareAskingError(f"--seeds must be >= 1, got {args.seeds}")
-    try:
-        limit_threads(args.threads)
-    except ValueError as exc:  # its own check of the value
-        raise CompareAskingError(str(exc)) from None
+    limit_threads(args.threads)
     points = build_grid(
         every=_list(args.every, "--every", int, DEFAULT_EVERY),
         random=_list(args.random, "--random", float, DEFAULT_RANDOM),

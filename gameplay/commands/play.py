@@ -145,11 +145,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"gameplay play: {_option_of(str(exc))}{exc}", file=sys.stderr)
         return 2
-    try:
-        limit_threads(getattr(args, "threads", None))  # before any agent loads torch
-    except ValueError as exc:
-        print(f"gameplay play: {exc}", file=sys.stderr)
-        return 2
+    limit_threads(args.threads)  # before any agent loads torch
     games = load_game_set(args.games, args.data)
     if args.asking is not None and args.mode != "general":
         print(

@@ -61,11 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if args.address and args.backend != "ray":
         print("gameplay tournament: --address needs --backend ray", file=sys.stderr)
         return 2
-    try:
-        limit_threads(args.threads)
-    except ValueError as exc:
-        print(f"gameplay tournament: {exc}", file=sys.stderr)
-        return 2
+    limit_threads(args.threads)
     spec = load_spec(args.spec)
     workers = args.workers if args.workers is not None else (1 if args.backend == "local" else None)
     run_tournament(

@@ -20,7 +20,7 @@ import numpy as np
 
 from gameplay.tournament.stats import bootstrap_ci, game_means, paired_bootstrap
 
-__all__ = ["pooled_means", "seed_table", "print_report", "main"]
+__all__ = ["pooled_means", "pooled_tables", "seed_table", "print_report", "main"]
 
 METRICS = ("gp", "sr", "spl", "ndtw", "questions")
 
@@ -30,16 +30,30 @@ def pooled_means(
 ) -> tuple[dict[str, dict[tuple, float]], dict[str, list[float]]]:
     """(lineup -> game -> ``metric`` averaged over its episodes and the folders, lineup -> its mean in
     each folder), over the lineups and games every folder has."""
+    return pooled_tables(dirs, [metric])[metric]
+
+
+def pooled_tables(
+    dirs: Sequence[str | Path], metrics: Sequence[str]
+) -> dict[str, tuple[dict[str, dict[tuple, float]], dict[str, list[float]]]]:
+    """:func:`pooled_means` of each metric, reading each folder once."""
     from gameplay.tournament.store import ResultStore
 
-    per_dir: list[dict[str, dict[tuple, float]]] = []
+    per_dir: list[dict[str, list[dict]]] = []
     for d in dirs:
         with ResultStore.read(Path(d)) as store:
-            rows = store.rows(["lineup", "scenario", "game_id", "seed", metric])
+            rows = store.rows(["lineup", "scenario", "game_id", "seed", *metrics])
         by: dict[str, list[dict]] = {}
         for r in rows:
             by.setdefault(r["lineup"], []).append(r)
-        per_dir.append({name: game_means(rs, metric) for name, rs in by.items()})
+        per_dir.append(by)
+    return {m: _pool([{n: game_means(rs, m) for n, rs in by.items()} for by in per_dir]) for m in metrics}
+
+
+def _pool(
+    per_dir: list[dict[str, dict[tuple, float]]],
+) -> tuple[dict[str, dict[tuple, float]], dict[str, list[float]]]:
+    """Per-folder game means pooled over the folders (the lineups and games every folder has)."""
     lineups = sorted(set.intersection(*(set(t) for t in per_dir))) if per_dir else []
     pooled, per_seed = {}, {}
     for name in lineups:
@@ -54,7 +68,7 @@ def seed_table(
 ) -> list[str]:
     """The markdown lines: one row per lineup, per metric its pooled mean [CI] (per-folder means), then
     its paired difference from ``reference``."""
-    tables = {m: pooled_means(dirs, m) for m in metrics}
+    tables = pooled_tables(dirs, metrics)
     lineups = list(tables[metrics[0]][0])
     if not lineups:
         raise ValueError(f"{', '.join(map(str, dirs))}: no lineup that every folder has")

@@ -155,10 +155,10 @@ def test_rl_ask_logit_with_clock_and_uncertainty_asks_in_play_as_in_training(nav
     saved with its inputs, and ``rl:RUN`` played in the env asks at the same steps as the trainer's own
     greedy evaluation (its clock and entropy are computed the same way in both); a resumed run or one
     started from a run with another ask logit keeps a logit of the right width."""
-    from safetensors.torch import load_file, save_file
+    from safetensors.torch import save_file
 
     from agents.finetune.rollout import play_batch
-    from agents.finetune.train import _make_games, heads_inputs, load_heads, make_partners
+    from agents.finetune.train import _make_games, load_heads, make_partners, read_heads
     from agents.text import load_tokenizer
     from agents.visitron.model import VisitronNavigator
     from gameplay.env import raw_env
@@ -171,8 +171,8 @@ def test_rl_ask_logit_with_clock_and_uncertainty_asks_in_play_as_in_training(nav
     cfg = _cfg(iters=1, learn_asking=True, ask_timing=True, ask_uncertainty=True, max_steps=10)
     train(cfg, navigator, "template", "template", out, progress=False)
     f = out / "best" / HEADS_FILE
-    assert heads_inputs(f) == (True, True)
-    state = load_file(str(f))
+    state, inputs = read_heads(f)
+    assert inputs == (True, True)
     d = VisitronNavigator.from_pretrained(out / "best").config.decoder_hidden
     assert state["ask.weight"].shape == (1, d + 5)
     # an ask logit that fires once an answer is 3 steps old, or when the moves are uncertain

@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from gameplay.tournament.seeds import print_report
 
 __all__ = ["point_name", "game_table", "rate_gaps", "main"]
 
@@ -121,20 +122,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--rates", default="1,2,3,4,5", help="questions per episode, comma-separated")
     p.add_argument("--json", default="", help="also write the rows here")
     a = p.parse_args(argv)
-    try:
+
+    def lines() -> Iterator[str]:
         rows = rate_gaps(a.dirs, a.family, a.reference, [float(x) for x in a.rates.split(",") if x])
-    except (ValueError, OSError) as e:
-        print(f"agents.asking.rates: {e}", file=sys.stderr)
-        return 2
-    print(f"| questions / episode | {a.family} GP | {a.reference} GP | difference [95% CI] |")
-    print("|---|---|---|---|")
-    for r in rows:
-        print(
-            f"| {r['rate']:g} | {r[a.family]:.2f} | {r[a.reference]:.2f} | {r['diff']:+.2f} [{r['lo']:+.2f}, {r['hi']:+.2f}] |"
-        )
-    if a.json:
-        Path(a.json).write_text(json.dumps(rows, indent=2) + "\n")
-    return 0
+        if a.json:
+            Path(a.json).write_text(json.dumps(rows, indent=2) + "\n")
+        yield f"| questions / episode | {a.family} GP | {a.reference} GP | difference [95% CI] |"
+        yield "|---|---|---|---|"
+        for r in rows:
+            yield (
+                f"| {r['rate']:g} | {r[a.family]:.2f} | {r[a.reference]:.2f} | "
+                f"{r['diff']:+.2f} [{r['lo']:+.2f}, {r['hi']:+.2f}] |"
+            )
+
+    return print_report("agents.asking.rates", lines)
 
 
 if __name__ == "__main__":

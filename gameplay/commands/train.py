@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from gameplay.policy import _load
+from gameplay.threads import THREADS_HELP, limit_threads
 
 TRAINERS = {
     "navigator": "agents.visitron.train:main",
@@ -71,11 +72,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=1,
         help="guide/questioner: generate at least this many tokens (choose it on validation houses)",
     )
+    e.add_argument("--threads", type=int, default=None, help=THREADS_HELP)
     e.set_defaults(func=_dispatch(EVALUATORS))
 
 
 def _dispatch(table: dict[str, str]):
     def run(args: argparse.Namespace) -> int:
+        limit_threads(getattr(args, "threads", None))  # eval only (trainers have a `threads` field)
         return int(_load(table[args.kind], f"{args.command} {args.kind}")(args) or 0)
 
     return run

@@ -33,8 +33,10 @@ def test_a_negative_thread_count_is_a_one_line_error(tmp_path, capsys):
     assert main(["tournament", "run", str(spec), "--out", str(tmp_path / "o"), "--threads", "-1"]) == 2
     assert main(["compare-asking", "--out", str(tmp_path / "c"), "--threads", "-1"]) == 2
     assert main(["play", "--games", "procedural:1", "--threads", "-1"]) == 2
+    ndh = ["--checkpoint", str(tmp_path / "none"), "--ndh", str(tmp_path / "none.json")]
+    assert main(["eval", "navigator", *ndh, "--threads", "-1"]) == 2  # refused before the checkpoint loads
     err = capsys.readouterr().err
-    assert err.count("\n") == 3 and err.count("--threads must be >= 0") == 3
+    assert err.count("\n") == 4 and err.count("--threads must be >= 0") == 4
 
 
 def test_play_threads_limits_the_process(monkeypatch, capsys):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -37,3 +39,18 @@ def test_a_family_without_points_is_an_error(monkeypatch):
     _table(monkeypatch, {"never": [1.0], "every:4": [2.0]}, {"never": [0.0], "every:4": [4.0]})
     with pytest.raises(ValueError, match="learned"):
         rates.rate_gaps(["a"])
+
+
+def test_the_command_prints_the_table_and_writes_the_json(monkeypatch, tmp_path, capsys):
+    gp = {"never": [10, 10], "every:4": [20, 20], "learned:0.5": [18, 18]}
+    _table(monkeypatch, gp, {"never": [0, 0], "every:4": [4, 4], "learned:0.5": [2, 2]})
+    assert rates.main(["a", "--rates", "2", "--json", str(tmp_path / "r.json")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[2] == "| 2 | 18.00 | 15.00 | +3.00 [+3.00, +3.00] |"
+    assert json.loads((tmp_path / "r.json").read_text())[0]["diff"] == 3.0
+
+
+def test_the_command_reports_bad_input_in_one_line(tmp_path, capsys):
+    assert rates.main([str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("agents.asking.rates: ")

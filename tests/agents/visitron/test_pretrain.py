@@ -168,6 +168,14 @@ def test_cli_writes_an_encoder_the_navigator_starts_from(tmp_path, tok, capsys):
         assert torch.equal(v, state[f"nav.bert.{k}"]), k
     assert load_visual_projection(nav, out / "encoder")
     assert torch.equal(nav.vis_proj[0].weight, state["nav.vis_proj.0.weight"])
+    # so does the game-play trainer (`gameplay train dagger --set init=DIR`, the Table 1 rerun)
+    from agents.dagger.train import DaggerConfig, _build_model
+
+    model, _, _ = _build_model(DaggerConfig(**TINY, init=str(out)), tmp_path / "dagger", resume=False)
+    for k, v in model.bert.state_dict().items():
+        assert torch.equal(v, state[f"nav.bert.{k}"]), k
+    assert torch.equal(model.vis_proj[0].weight, state["nav.vis_proj.0.weight"])
+    assert model.config.reset_on_dialog  # the trainer's own setting survives the init
     # the run folder is a checkpoint: init=OUT starts from OUT/encoder
     from_run = build_model(VisitronConfig(init=str(out)), tok)
     for k, v in from_run.bert.state_dict().items():

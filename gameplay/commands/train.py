@@ -73,12 +73,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="guide/questioner: generate at least this many tokens (choose it on validation houses)",
     )
     e.add_argument("--threads", type=int, default=None, help=THREADS_HELP)
-    e.set_defaults(func=_dispatch(EVALUATORS))
+    e.set_defaults(func=_dispatch(EVALUATORS, threads=True))
 
 
-def _dispatch(table: dict[str, str]):
+def _dispatch(table: dict[str, str], threads: bool = False):
+    """The command that runs ``table[args.kind]``; with ``threads``, ``--threads`` is applied first,
+    before the evaluator loads torch (trainers take a ``threads`` config field instead)."""
+
     def run(args: argparse.Namespace) -> int:
-        limit_threads(getattr(args, "threads", None))  # eval only (trainers have a `threads` field)
+        if threads:
+            limit_threads(args.threads)
         return int(_load(table[args.kind], f"{args.command} {args.kind}")(args) or 0)
 
     return run

@@ -160,26 +160,27 @@ def test_cli_writes_an_encoder_the_navigator_starts_from(tmp_path, tok, capsys):
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["iters"] == 3 and summary["objectives"] == ["mlm", "tags", "direction"]
     assert (out / "last" / "trainer_state.pt").is_file()
+    state = torch.load(out / "last" / "trainer_state.pt", weights_only=False)["model"]
+
+    def holds_the_pretrained_bert(model) -> None:
+        for k, v in model.bert.state_dict().items():
+            assert torch.equal(v, state[f"nav.bert.{k}"]), k
+
     # the navigator's own initialisation hook reads the encoder directory
     nav = build_model(VisitronConfig(init=str(out / "encoder")), tok)
     assert nav.config.hidden_size == 32 and nav.config.num_layers == 1
-    state = torch.load(out / "last" / "trainer_state.pt", weights_only=False)["model"]
-    for k, v in nav.bert.state_dict().items():
-        assert torch.equal(v, state[f"nav.bert.{k}"]), k
+    holds_the_pretrained_bert(nav)
     assert load_visual_projection(nav, out / "encoder")
     assert torch.equal(nav.vis_proj[0].weight, state["nav.vis_proj.0.weight"])
+    # the run folder is a checkpoint: init=OUT starts from OUT/encoder
+    holds_the_pretrained_bert(build_model(VisitronConfig(init=str(out)), tok))
     # so does the game-play trainer (`gameplay train dagger --set init=DIR`, the Table 1 rerun)
     from agents.dagger.train import DaggerConfig, _build_model
 
     model, _, _ = _build_model(DaggerConfig(**TINY, init=str(out)), tmp_path / "dagger", resume=False)
-    for k, v in model.bert.state_dict().items():
-        assert torch.equal(v, state[f"nav.bert.{k}"]), k
+    holds_the_pretrained_bert(model)
     assert torch.equal(model.vis_proj[0].weight, state["nav.vis_proj.0.weight"])
     assert model.config.reset_on_dialog  # the trainer's own setting survives the init
-    # the run folder is a checkpoint: init=OUT starts from OUT/encoder
-    from_run = build_model(VisitronConfig(init=str(out)), tok)
-    for k, v in from_run.bert.state_dict().items():
-        assert torch.equal(v, state[f"nav.bert.{k}"]), k
     # a rerun resumes (nothing left to do) and keeps the same config
     assert pretrain_main(args) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["iters"] == 3

@@ -25,6 +25,7 @@ import yaml
 from scenarios.errors import DataFileError, ScenarioError
 
 __all__ = [
+    "run_trainer",
     "load_config",
     "field_docs",
     "describe_config",
@@ -184,3 +185,24 @@ def lr_at(step: int, total: int, warmup: int, peak: float, schedule: str = "cosi
         return peak
     t = (step - warmup) / max(1, total - warmup)
     return peak * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, t))))
+
+
+def run_trainer(args: Any, cls: type[C], name: str, fit: Any, **extra: Any) -> int:
+    """The body of a ``gameplay train NAME`` command: ``--show-config`` lists the fields of ``cls``;
+    else ``--out`` is required (exit 2), the config is read from ``--config``, ``--set`` and ``extra``
+    (non-None), and ``fit(cfg, data_dir, out)`` runs; its summary is printed as one JSON line."""
+    import json
+    import sys
+
+    from agents.visitron.eval import default_data_dir
+
+    if getattr(args, "show_config", False):
+        print(describe_config(cls))
+        return 0
+    if not getattr(args, "out", None):
+        print(f"gameplay train {name}: --out DIR is required", file=sys.stderr)
+        return 2
+    cfg = load_config(cls, args.config, getattr(args, "overrides", None), **extra)
+    summary = fit(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
+    print(json.dumps(summary))
+    return 0

@@ -11,6 +11,10 @@ A checkpoint directory holds ``asker.safetensors`` (the head; its metadata has t
 ``asker.json`` (the navigator checkpoint it was trained on, that navigator's weight fingerprint, the
 training config and metrics). The head reads the navigator's own decoder state, so it refuses any
 other navigator (:class:`AskerNavigatorMismatch`).
+
+The policy-search head of :mod:`agents.asking.search` (``gameplay train asker-search``) has the same
+format: one ``Linear`` (``hidden`` 0) on :func:`score_rows` only (``score_features``, no
+``attended_features``).
 """
 
 from __future__ import annotations
@@ -40,6 +44,9 @@ __all__ = [
     "TIMING_DIM",
     "UNCERTAINTY_DIM",
     "uncertainty_rows",
+    "SCORE_DIM",
+    "SCORE_FEATURES",
+    "score_rows",
     "HeadInputs",
     "save_asker",
     "load_asker",
@@ -55,12 +62,18 @@ class AskerNavigatorMismatch(ScenarioError):
 
 
 class AskerHead(nn.Module):
-    """``Linear(D, 256) - Tanh - Linear(256, 1)``: attended decoder state (B, D) -> ask logit (B,)."""
+    """``Linear(D, 256) - Tanh - Linear(256, 1)``: head inputs (B, D) -> ask logit (B,); with
+    ``hidden=0`` one ``Linear(D, 1)`` (the policy-search head of :mod:`agents.asking.search`)."""
 
     def __init__(self, in_dim: int, hidden: int = HEAD_HIDDEN):
         super().__init__()
         self.in_dim, self.hidden = int(in_dim), int(hidden)
-        self.net = nn.Sequential(nn.Linear(self.in_dim, self.hidden), nn.Tanh(), nn.Linear(self.hidden, 1))
+        if self.hidden > 0:
+            self.net = nn.Sequential(
+                nn.Linear(self.in_dim, self.hidden), nn.Tanh(), nn.Linear(self.hidden, 1)
+            )
+        else:
+            self.net = nn.Sequential(nn.Linear(self.in_dim, 1))
 
     def forward(self, attended: torch.Tensor) -> torch.Tensor:
         return self.net(attended).squeeze(-1)
@@ -150,24 +163,68 @@ def uncertainty_rows(probs: np.ndarray | torch.Tensor) -> torch.Tensor:
     return torch.from_numpy(np.stack([entropy(p) / 2.0, p.max(axis=1)], axis=1)).float()
 
 
+SCORE_FEATURES = ("entropy", "top_p", "since", "questions", "step", "stop_p", "fresh", "start")
+SCORE_DIM = len(SCORE_FEATURES)
+
+
+def score_rows(probs: np.ndarray | torch.Tensor, clock: torch.Tensor) -> torch.Tensor:
+    """(B, SCORE_DIM) the inputs of the policy-search head (:mod:`agents.asking.search`), from the
+    navigator's action probabilities (B, A; STOP is action 0) and the clock rows (B, TIMING_DIM) of
+    :func:`timing_row`: the entropy in nats (unscaled, what ``uncertainty:T`` thresholds), the top
+    probability, steps since the last exchange (capped at 10, / 5), questions so far (capped at 10, /
+    5), steps taken (/ 20), the STOP probability, whether the last exchange was at most 2 steps ago,
+    and whether this is the first step."""
+    p = np.asarray(probs, dtype=np.float64).reshape(len(probs), -1)
+    c = np.asarray(clock, dtype=np.float64).reshape(len(p), TIMING_DIM)
+    since, questions, step = np.rint(c[:, 0] * 10), np.rint(c[:, 1] * 10), np.rint(c[:, 2] * 40)
+    rows = [
+        entropy(p),
+        p.max(axis=1),
+        np.minimum(since, 10) / 5.0,
+        np.minimum(questions, 10) / 5.0,
+        step / 20.0,
+        p[:, 0],
+        (since <= 2).astype(np.float64),
+        (step == 0).astype(np.float64),
+    ]
+    return torch.from_numpy(np.stack(rows, axis=1)).float()
+
+
 class HeadInputs:
-    """What the head reads beside the attended state h~ (D): the dialog clock (``timing``, kept per slot
-    by an :class:`AskTimer`) and the navigator's uncertainty (``uncertainty``, :func:`uncertainty_rows`).
+    """What the head reads: the attended state h~ (D; ``attended``), the dialog clock (``timing``, kept
+    per slot by an :class:`AskTimer`), the navigator's uncertainty (``uncertainty``,
+    :func:`uncertainty_rows`) and the policy-search features (``score``, :func:`score_rows`).
     ``clock`` must see every decision where ASK is legal; ``assemble`` joins the parts, in that order."""
 
-    def __init__(self, timing: bool = False, uncertainty: bool = False):
+    def __init__(
+        self, timing: bool = False, uncertainty: bool = False, score: bool = False, attended: bool = True
+    ):
         self.timing, self.uncertainty = bool(timing), bool(uncertainty)
-        self.timer = AskTimer() if self.timing else None
+        self.score, self.attended = bool(score), bool(attended)
+        self.timer = AskTimer() if self.timing or self.score else None
 
     @classmethod
     def of(cls, info: Mapping[str, Any]) -> HeadInputs:
         """The inputs of a head from its ``asker.json`` (or a config dict with the same keys)."""
-        return cls(bool(info.get("timing_features")), bool(info.get("uncertainty_features")))
+        return cls(
+            bool(info.get("timing_features")),
+            bool(info.get("uncertainty_features")),
+            bool(info.get("score_features")),
+            bool(info.get("attended_features", True)),
+        )
 
     @property
     def extra(self) -> int:
         """Input width beside h~."""
-        return (TIMING_DIM if self.timing else 0) + (UNCERTAINTY_DIM if self.uncertainty else 0)
+        return (
+            (TIMING_DIM if self.timing else 0)
+            + (UNCERTAINTY_DIM if self.uncertainty else 0)
+            + (SCORE_DIM if self.score else 0)
+        )
+
+    def width(self, decoder_hidden: int) -> int:
+        """The head's input width on a navigator with this decoder size."""
+        return (int(decoder_hidden) if self.attended else 0) + self.extra
 
     def reset(self, slots: Sequence[int]) -> None:
         """Restart the clocks of these slots."""
@@ -175,18 +232,22 @@ class HeadInputs:
             self.timer.reset(slots)
 
     def clock(self, observations: Sequence[Mapping[str, Any]], slots: Sequence[int]) -> torch.Tensor | None:
-        """(B, TIMING_DIM) the clocks at this decision (advanced to it), or None without ``timing``."""
+        """(B, TIMING_DIM) the clocks at this decision (advanced to it), or None when no part reads them."""
         return None if self.timer is None else self.timer.features(observations, slots)
 
     def assemble(self, att: torch.Tensor, probs: np.ndarray, clock: torch.Tensor | None) -> torch.Tensor:
-        """(B, D + extra) the head's input rows from h~ (B, D), the action probabilities (B, A) and the
+        """(B, width) the head's input rows from h~ (B, D), the action probabilities (B, A) and the
         clock rows of the same decisions."""
-        parts = [att]
-        if clock is not None:
+        parts = [att] if self.attended else [att.new_zeros((att.shape[0], 0))]
+        if self.timing and clock is not None:
             parts.append(clock)
         if self.uncertainty:
             parts.append(uncertainty_rows(probs))
-        return torch.cat(parts, dim=1) if len(parts) > 1 else att
+        if self.score:
+            if clock is None:
+                raise ValueError("the policy-search features need the dialog clock")
+            parts.append(score_rows(probs, clock))
+        return torch.cat(parts, dim=1) if len(parts) > 1 else parts[0]
 
     def __call__(
         self,
@@ -285,8 +346,8 @@ class LearnedAsker:
                 "reads its decoder state; this navigator has other weights: play with "
                 f"--navigator visitron:{self.info['navigator']}"
             )
-        extra = self.inputs.extra
-        if getattr(model.config, "decoder_hidden", self.head.in_dim - extra) + extra != self.head.in_dim:
+        hidden = getattr(model.config, "decoder_hidden", None)
+        if hidden is not None and self.inputs.width(hidden) != self.head.in_dim:
             raise AskerNavigatorMismatch(
                 f"{self.what} {self.checkpoint}: decoder size differs from the head's"
             )

@@ -21,7 +21,7 @@ import numpy as np
 
 from gameplay.tournament.seeds import print_report
 
-__all__ = ["point_name", "game_table", "rate_gaps", "main"]
+__all__ = ["point_name", "game_table", "rate_gaps", "pooled_points", "main"]
 
 
 def point_name(lineup: str) -> str:
@@ -114,6 +114,42 @@ def rate_gaps(
     return rows
 
 
+def _family_of(point: str) -> str:
+    """``every:4`` -> ``every``; ``learned:0.5,budget=2`` -> ``learned,budget`` (compare-asking's names)."""
+    base, _, budget = point.partition(",")
+    return base.split(":", 1)[0] + (",budget" if budget else "")
+
+
+def pooled_points(dirs: Sequence[str | Path], n_resamples: int = 2000, seed: int = 0) -> list[dict[str, Any]]:
+    """compare-asking's points (family, asking, GP and questions with 95% bootstrap CIs over games) of
+    the seed means: each game's GP and questions averaged over the folders first."""
+    from gameplay.tournament.stats import bootstrap_ci
+
+    _, gp, q = game_table(dirs)
+    out = []
+    for p in gp:
+        entry: dict[str, Any] = {"family": _family_of(p), "asking": p}
+        for name, per_game in (("gp", gp[p]), ("questions", q[p])):
+            iv = bootstrap_ci(list(per_game), n_resamples=n_resamples, seed=seed)
+            entry[name] = {k: v for k, v in iv.to_dict().items() if k != "n"}
+        out.append(entry)
+    return out
+
+
+def write_plot(dirs: Sequence[str | Path], path: str | Path, title: str = "") -> Path:
+    """The plot of ``gameplay compare-asking`` (GP against questions per family, the Pareto front) for
+    the seed means of ``dirs``."""
+    from gameplay.commands.compare_asking import pareto_front, plot_points
+
+    pts = pooled_points(dirs)
+    result = {
+        "points": pts,
+        "pareto": pareto_front(pts),
+        "navigator": title or f"{len(dirs)} navigator seeds",
+    }
+    return plot_points(Path(path), result | {"games": f"{len(game_table(dirs)[0])} games (seed means)"})
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.asking.rates", description=rate_gaps.__doc__)
     p.add_argument("dirs", nargs="+", help="compare-asking folders, one per navigator seed")
@@ -121,12 +157,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--reference", default="every")
     p.add_argument("--rates", default="1,2,3,4,5", help="questions per episode, comma-separated")
     p.add_argument("--json", default="", help="also write the rows here")
+    p.add_argument("--plot", default="", help="also write the plot of the seed means (PNG) here")
+    p.add_argument("--title", default="", help="the plot's navigator, in its title")
     a = p.parse_args(argv)
 
     def lines() -> Iterator[str]:
         rows = rate_gaps(a.dirs, a.family, a.reference, [float(x) for x in a.rates.split(",") if x])
         if a.json:
             Path(a.json).write_text(json.dumps(rows, indent=2) + "\n")
+        if a.plot:
+            write_plot(a.dirs, a.plot, a.title)
         yield f"| questions / episode | {a.family} GP | {a.reference} GP | difference [95% CI] |"
         yield "|---|---|---|---|"
         for r in rows:

@@ -37,7 +37,7 @@ import torch.nn.functional as F
 from agents.asking.head import AskerHead, HeadInputs, navigator_fingerprint, save_asker
 from agents.asking.labels import LabelledSteps, TeacherRules, counterfactual_rollouts, rule_rollouts
 from agents.checkpoints import resolve_checkpoint
-from agents.config import config_to_dict, describe_config, load_config
+from agents.config import config_to_dict, run_trainer
 from scenarios.errors import ScenarioError
 from scenarios.scene import Game
 
@@ -207,7 +207,7 @@ def replay_human(
                     asked = [k for k in game.ask_nodes if k < t]
                     clock = (
                         torch.tensor([timing_row(t, len(asked), max(asked, default=-1))])
-                        if inputs.timing
+                        if inputs.timer is not None
                         else None
                     )
                     probs = torch.softmax(out.logits.float(), dim=-1).masked_fill(~step.mask, 0.0).numpy()
@@ -220,7 +220,7 @@ def replay_human(
                 mems[0].moved(obs, a)
             st.apply(a)
     if not xs:
-        return LabelledSteps.empty(cfg.decoder_hidden + inputs.extra)
+        return LabelledSteps.empty(inputs.width(cfg.decoder_hidden))
     return LabelledSteps(torch.stack(xs), torch.tensor(ys, dtype=torch.float32), gids)
 
 
@@ -570,20 +570,4 @@ def _count(steps: LabelledSteps) -> dict[str, Any]:
 
 def main(args: argparse.Namespace) -> int:
     """The ``gameplay train asker`` command."""
-    from agents.visitron.eval import default_data_dir
-
-    if getattr(args, "show_config", False):
-        print(describe_config(AskerTrainConfig))
-        return 0
-    if not getattr(args, "out", None):
-        print("gameplay train asker: --out DIR is required", file=sys.stderr)
-        return 2
-    cfg = load_config(
-        AskerTrainConfig,
-        args.config,
-        getattr(args, "overrides", None),
-        navigator=getattr(args, "navigator", None),
-    )
-    summary = train(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
-    print(json.dumps(summary))
-    return 0
+    return run_trainer(args, AskerTrainConfig, "asker", train, navigator=getattr(args, "navigator", None))

@@ -6,6 +6,8 @@
 # teacher-rule labels and the mix (agents/RESULTS-dagger.md). Teacher rules stay switchable here
 # (oracle_weight > 0 with rule_*); the rule labels of the validation houses are always measured.
 # About 5 minutes on one core.
+# The shipped asking head is now asker-search-tiny.yaml (policy search, no labels), chosen over this one
+# on the validation houses.
 #   gameplay train asker --config agents/configs/asker-gameplay-tiny.yaml --navigator runs/dg2-s0 --data ../shared/data --out runs/asker-dg2-s0
 navigator: ""
 human: true

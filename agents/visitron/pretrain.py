@@ -39,7 +39,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from agents.config import changed_fields, config_to_dict, describe_config, load_config
+from agents.config import changed_fields, config_to_dict, run_trainer
 from agents.visitron.features import N_VIEWS
 from agents.visitron.model import VISUAL_PROJECTION, VisitronConfig, VisitronNavigator, build_model
 from agents.visitron.pretrain_data import (
@@ -497,15 +497,4 @@ def train(cfg: PretrainConfig, data_dir: Path, out: Path, quiet: bool = False) -
 
 def main(args: argparse.Namespace) -> int:
     """The ``gameplay train pretrain`` command."""
-    from agents.visitron.eval import default_data_dir
-
-    if getattr(args, "show_config", False):
-        print(describe_config(PretrainConfig))
-        return 0
-    if not getattr(args, "out", None):
-        print("gameplay train pretrain: --out DIR is required", file=sys.stderr)
-        return 2
-    cfg = load_config(PretrainConfig, args.config, getattr(args, "overrides", None))
-    summary = train(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
-    print(json.dumps(summary))
-    return 0
+    return run_trainer(args, PretrainConfig, "pretrain", train)

@@ -39,6 +39,7 @@ __all__ = [
     "curve_area",
     "family_areas",
     "write_outputs",
+    "plot_points",
     "compare_asking",
     "register",
 ]
@@ -221,7 +222,7 @@ def write_outputs(out: Path, result: Mapping[str, Any]) -> list[Path]:
     _atomic(paths[0], json.dumps(result, indent=2) + "\n")
     _write_csv(paths[1], result)
     _atomic(paths[2], _markdown(result))
-    return paths + [_plot(out / f"{OUT_NAME}.png", result)]
+    return paths + [plot_points(out / f"{OUT_NAME}.png", result)]
 
 
 def _write_csv(path: Path, result: Mapping[str, Any]) -> None:
@@ -291,7 +292,9 @@ def _markdown(result: Mapping[str, Any]) -> str:
     return "\n".join(md)
 
 
-def _plot(path: Path, result: Mapping[str, Any]) -> Path:
+def plot_points(path: Path, result: Mapping[str, Any]) -> Path:
+    """GP against questions per episode, one line per family (95% CIs), and the Pareto front, to ``path``
+    (``result``: ``points`` as :func:`summarise` gives them, ``pareto``, ``navigator``, ``games``)."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -17,6 +17,7 @@ TRAINERS = {
     "navigator": "agents.visitron.train:main",
     "pretrain": "agents.visitron.pretrain:main",
     "asker": "agents.asking.train:main",
+    "asker-search": "agents.asking.search:main",
     "guide": "agents.seq2seq.train:main_guide",
     "questioner": "agents.seq2seq.train:main_questioner",
     "gameplay": "agents.finetune.train:main",

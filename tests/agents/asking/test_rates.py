@@ -54,3 +54,22 @@ def test_the_command_reports_bad_input_in_one_line(tmp_path, capsys):
     assert rates.main([str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("agents.asking.rates: ")
+
+
+def test_pooled_points_name_families_and_the_plot_is_written(monkeypatch, tmp_path):
+    gp = {
+        "never": [10, 12],
+        "every:4": [20, 22],
+        "learned:0.5": [18, 18],
+        "uncertainty:1.5,budget=2": [15, 15],
+    }
+    q = {"never": [0, 0], "every:4": [4, 4], "learned:0.5": [2, 2], "uncertainty:1.5,budget=2": [1, 1]}
+    _table(monkeypatch, gp, q)
+    pts = {p["asking"]: p for p in rates.pooled_points(["a"], n_resamples=50)}
+    assert {k: p["family"] for k, p in pts.items()} == {
+        "never": "never", "every:4": "every", "learned:0.5": "learned",
+        "uncertainty:1.5,budget=2": "uncertainty,budget",
+    }  # fmt: skip
+    assert pts["never"]["gp"]["mean"] == 11.0 and pts["every:4"]["questions"]["mean"] == 4.0
+    assert rates.main(["a", "--rates", "2", "--plot", str(tmp_path / "p.png")]) == 0
+    assert (tmp_path / "p.png").stat().st_size > 1000

@@ -316,7 +316,7 @@ def plot_points(path: Path, result: Mapping[str, Any]) -> Path:
         gerr = [g - [p["gp"]["lo"] for p in pts], [p["gp"]["hi"] for p in pts] - g]
         ax.errorbar(
             q, g, xerr=qerr, yerr=gerr, fmt=markers[k % len(markers)] + ("--" if "budget" in fam else "-"),
-            capsize=2, markersize=5, linewidth=1.2, alpha=0.8, label=fam,
+            capsize=2, markersize=5, linewidth=1.2, alpha=0.8, label=fam, color=plt.cm.tab20(k % 20),
         )  # fmt: skip
     by_name = {p["asking"]: p for p in result["points"]}
     front = [by_name[n] for n in result["pareto"]]

@@ -80,9 +80,11 @@ def rate_gaps(
     rates: Sequence[float] = (1, 2, 3, 4, 5),
     n_resamples: int = 2000,
     seed: int = 0,
+    table: tuple | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per rate: both curves' GP there, and family - reference with its paired 95% CI."""
-    games, gp, q = game_table(dirs)
+    """One row per rate: both curves' GP there, and family - reference with its paired 95% CI
+    (``table``: :func:`game_table` of ``dirs``, when already read)."""
+    games, gp, q = table or game_table(dirs)
     fam, ref = _family(list(gp), family), _family(list(gp), reference)
     if len(fam) < 2 or len(ref) < 2:
         raise ValueError(f"need at least one {family}:... and one {reference}:... point beside never")
@@ -115,17 +117,22 @@ def rate_gaps(
 
 
 def _family_of(point: str) -> str:
-    """``every:4`` -> ``every``; ``learned:0.5,budget=2`` -> ``learned,budget`` (compare-asking's names)."""
+    """The family of a point, its knob dropped: ``every:4`` -> ``every``; ``learned:0.5,budget=2`` ->
+    ``learned,budget`` (compare-asking keeps a budget family's base knob, ``every:2,budget``; its grid has
+    one base per family, so the two group the same points)."""
     base, _, budget = point.partition(",")
     return base.split(":", 1)[0] + (",budget" if budget else "")
 
 
-def pooled_points(dirs: Sequence[str | Path], n_resamples: int = 2000, seed: int = 0) -> list[dict[str, Any]]:
+def pooled_points(
+    dirs: Sequence[str | Path], n_resamples: int = 2000, seed: int = 0, table: tuple | None = None
+) -> list[dict[str, Any]]:
     """compare-asking's points (family, asking, GP and questions with 95% bootstrap CIs over games) of
-    the seed means: each game's GP and questions averaged over the folders first."""
+    the seed means: each game's GP and questions averaged over the folders first (``table``:
+    :func:`game_table` of ``dirs``, when already read)."""
     from gameplay.tournament.stats import bootstrap_ci
 
-    _, gp, q = game_table(dirs)
+    _, gp, q = table or game_table(dirs)
     out = []
     for p in gp:
         entry: dict[str, Any] = {"family": _family_of(p), "asking": p}
@@ -136,18 +143,22 @@ def pooled_points(dirs: Sequence[str | Path], n_resamples: int = 2000, seed: int
     return out
 
 
-def write_plot(dirs: Sequence[str | Path], path: str | Path, title: str = "") -> Path:
+def write_plot(
+    dirs: Sequence[str | Path], path: str | Path, title: str = "", table: tuple | None = None
+) -> Path:
     """The plot of ``gameplay compare-asking`` (GP against questions per family, the Pareto front) for
-    the seed means of ``dirs``."""
+    the seed means of ``dirs`` (``table``: :func:`game_table` of ``dirs``, when already read)."""
     from gameplay.commands.compare_asking import pareto_front, plot_points
 
-    pts = pooled_points(dirs)
+    table = table or game_table(dirs)
+    pts = pooled_points(dirs, table=table)
     result = {
         "points": pts,
         "pareto": pareto_front(pts),
         "navigator": title or f"{len(dirs)} navigator seeds",
+        "games": f"{len(table[0])} games (seed means)",
     }
-    return plot_points(Path(path), result | {"games": f"{len(game_table(dirs)[0])} games (seed means)"})
+    return plot_points(Path(path), result)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -162,11 +173,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = p.parse_args(argv)
 
     def lines() -> Iterator[str]:
-        rows = rate_gaps(a.dirs, a.family, a.reference, [float(x) for x in a.rates.split(",") if x])
+        table = game_table(a.dirs)
+        rates = [float(x) for x in a.rates.split(",") if x]
+        rows = rate_gaps(a.dirs, a.family, a.reference, rates, table=table)
         if a.json:
             Path(a.json).write_text(json.dumps(rows, indent=2) + "\n")
         if a.plot:
-            write_plot(a.dirs, a.plot, a.title)
+            write_plot(a.dirs, a.plot, a.title, table=table)
         yield f"| questions / episode | {a.family} GP | {a.reference} GP | difference [95% CI] |"
         yield "|---|---|---|---|"
         for r in rows:

@@ -164,7 +164,7 @@ def _game_sets(cfg: AskerSearchConfig, nav_info: Mapping[str, Any], data_dir: Pa
 
     split = None
     if not cfg.games or not cfg.val_games:
-        ndh, fractions = _split_args(argparse.Namespace(ndh=""), nav_info)
+        ndh, fractions = _split_args("", nav_info)
         split = house_split(data_dir, ndh, *fractions)
     train = load_game_set(cfg.games or cvdn_spec(split.train), str(data_dir))
     val_spec = cfg.val_games or (cvdn_spec(split.val) if split.val else "")

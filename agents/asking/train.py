@@ -297,16 +297,17 @@ def _splits(cfg: AskerTrainConfig, nav_info: Mapping[str, Any], data_dir: Path):
     """(ndh path, train, val, test instances) split by house as the navigator's training run did."""
     from agents.visitron.train import split_ndh
 
-    ndh, fractions = _split_args(cfg, nav_info)
+    ndh, fractions = _split_args(cfg.ndh, nav_info)
     path = data_dir / ndh
     tr, va, te = split_ndh(path, *fractions)
     return path, tr, va, te
 
 
-def _split_args(cfg: AskerTrainConfig, nav_info: Mapping[str, Any]) -> tuple[str, tuple[float, float, int]]:
-    """(NDH file, (test_fraction, val_fraction, split_seed)) of the navigator's house split."""
+def _split_args(ndh: str, nav_info: Mapping[str, Any]) -> tuple[str, tuple[float, float, int]]:
+    """(NDH file, (test_fraction, val_fraction, split_seed)) of the navigator's house split; ``ndh``
+    (when not empty) replaces the navigator's NDH file."""
     tc = nav_info.get("train_config") or {}
-    ndh = cfg.ndh or tc.get("ndh") or "ndh/val_seen.json"
+    ndh = ndh or tc.get("ndh") or "ndh/val_seen.json"
     return ndh, (
         float(tc.get("test_fraction", 0.33)),
         float(tc.get("val_fraction", 0.15)),
@@ -332,7 +333,7 @@ def _rollout_sets(
     if cfg.oracle_ndh_train:
         train.append(ndh("ndh-train", train_g))
     if cfg.oracle_cvdn_train:
-        ndh, fractions = _split_args(cfg, nav_info)
+        ndh, fractions = _split_args(cfg.ndh, nav_info)
         split = house_split(data_dir, ndh, *fractions)
         train.append((load_game_set(cvdn_spec(split.train), str(data_dir)), None))
         if split.val:

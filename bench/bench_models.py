@@ -16,6 +16,7 @@ TARGETS = {
     "train_tiny_samples_per_s": ">= 50",
     "train_minilm_samples_per_s": ">= 8",
     "rollout_tiny_episodes_per_s": ">= 30 (32 episodes in lockstep)",
+    "guide_seq2seq_answers_per_s": ">= 100 (tiny guide, one core; template beside it)",
 }
 TINY = dict(hidden_size=128, num_layers=2, num_heads=2, intermediate_size=512, decoder_hidden=256)
 MINILM = dict(hidden_size=384, num_layers=6, num_heads=12, intermediate_size=1536, decoder_hidden=512)
@@ -112,6 +113,7 @@ def run() -> dict:
             out[label] = round(len(recs) / (time.perf_counter() - t), 1)
         out["rollout_mean_steps"] = round(sum(r.metrics["steps"] for r in recs) / len(recs), 1)
     out.update(_gameplay_imitation(tok))
+    out.update(_guide_answers())
     out["targets"] = TARGETS
     return out
 
@@ -168,3 +170,61 @@ if __name__ == "__main__":
     import json
 
     print(json.dumps(run(), indent=2))
+
+
+def _guide_answers() -> dict:
+    """Answers a second of the guides in game-play: the template guide, and the tiny seq2seq guide
+    (``guide-tiny.yaml`` sizes, untrained, so it talks the full 48 tokens) with its games gathered into
+    one batch (``gathers_batch``, the default), without that, and reranking 8 samples; 64 games of
+    regular every:4 on procedural houses, 32 in lockstep, the follower navigating."""
+    import dataclasses
+
+    import yaml
+
+    from agents.seq2seq.data import scripted_examples
+    from agents.seq2seq.model import Seq2SeqConfig, Seq2SeqModel
+    from agents.seq2seq.policy import Seq2SeqPolicy
+    from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
+    from gameplay.policy import make_lineup
+    from scenarios.sets import load_game_set
+
+    cfg = yaml.safe_load(open("agents/configs/guide-tiny.yaml"))
+    names = {f.name for f in dataclasses.fields(Seq2SeqConfig)}
+    model = Seq2SeqModel(Seq2SeqConfig(**{k: v for k, v in cfg.items() if k in names}))
+    gs = load_game_set("procedural:8:13")
+    model.set_output_vocab([e.target for e in scripted_examples(gs, 8)[0]])
+    eps = [(k % len(gs), k) for k in range(64)]
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        model.save_pretrained(d)
+        guides = {
+            "template": lambda: "template",
+            "seq2seq": lambda: Seq2SeqPolicy(d),
+            "seq2seq_ungathered": lambda: _Ungathered(Seq2SeqPolicy(d)),
+            "seq2seq_rerank8": lambda: Seq2SeqPolicy(d + ",rerank=8"),
+        }
+        for label, make in guides.items():
+            lineup = make_lineup("follower", "template", make())
+            runner = BatchRunner(
+                lambda: raw_env(games=gs, mode="regular", max_steps=20), lineup, batch_size=32
+            )
+            t = time.perf_counter()
+            recs = runner.run(eps if label != "seq2seq_rerank8" else eps[:32])
+            answers = sum(1 for r in recs for u in r.transcript if u.speaker == "guide")
+            out[f"guide_{label}_answers_per_s"] = round(answers / (time.perf_counter() - t), 1)
+        print({k: v for k, v in out.items()}, flush=True)
+    return out
+
+
+class _Ungathered:
+    """A policy as it is, without ``gathers_batch`` (the batches BatchRunner would give it otherwise)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def reset(self, seeds, slots=None):
+        self.inner.reset(seeds, slots)
+
+    def act(self, observations, infos=None, slots=None):
+        return self.inner.act(observations, infos, slots)

@@ -50,7 +50,11 @@ class BatchRunner:
     """Plays episodes ``batch_size`` at a time in lockstep on bare environments.
 
     Each round, every role whose turn it is in some episodes is asked once, with the observations of
-    all of them, so a neural policy does one batched forward pass per round.
+    all of them, so a neural policy does one batched forward pass per round. A policy whose call costs
+    about the same for one episode as for many (a decoder generating an utterance token by token) can
+    say so with a true ``gathers_batch`` attribute: its role then waits while any other role can move,
+    so that it is asked once for all the episodes that reach it. The records are the same either way
+    (every policy is seeded per episode); only the batches change.
 
     Args:
         make_env: builds one bare (``raw_env``) environment; called ``batch_size`` times.
@@ -85,6 +89,7 @@ class BatchRunner:
             self.envs[slot].reset(seed=seed, options={"game": game})
             reset_policies(policies, [seed], [slot])
 
+        patient = {a for a, p in policies.items() if getattr(p, "gathers_batch", False)}
         reset_policies(policies, [])
         for s in range(len(self.envs)):
             start(s)
@@ -93,6 +98,8 @@ class BatchRunner:
             for s, job in enumerate(slot_job):
                 if job is not None:
                     by_agent.setdefault(self.envs[s].agent_selection, []).append(s)
+            if patient and any(a not in patient for a in by_agent):
+                by_agent = {a: slots for a, slots in by_agent.items() if a not in patient}
             for agent, slots in by_agent.items():
                 envs = [self.envs[s] for s in slots]
                 obs = [e.observe(agent) for e in envs]

@@ -110,6 +110,7 @@ REGISTRY: dict[str, dict[str, str]] = {
         "random-answer": "agents.scripted.guide:RandomAnswerGuide",
         "human": "agents.scripted.human:HumanPolicy",
         "seq2seq": "agents.seq2seq.policy:Seq2SeqPolicy",
+        "retrieval": "agents.seq2seq.policy:RetrievalGuide",
     },
     "asking": {
         "never": "agents.asking.policies:NeverAsk",

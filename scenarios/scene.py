@@ -30,6 +30,8 @@ __all__ = [
     "view_angles",
     "load_cvdn_tables",
     "load_matterport_scene",
+    "ROOM_EVIDENCE",
+    "room_type",
 ]
 
 #: The 36 discretised views of a panorama: 12 headings x 3 elevations, VLN convention
@@ -101,7 +103,8 @@ class Scene:
         name: scan id (real) or ``proc-<seed>`` (procedural).
         graph: the navigation graph.
         region_of: viewpoint id -> region id (viewpoints outside every region are absent).
-        region_label: region id -> room name shown to agents ("kitchen", or "room 7" in real houses).
+        region_label: region id -> room name shown to agents ("kitchen"; in real houses the type that
+            :func:`room_type` infers from the region's objects, else "room 7").
         region_objects: region id -> object names in it.
         view_tags: per viewpoint index, 36 tuples of object names seen in that view.
         games: the game definitions of this house.
@@ -170,6 +173,31 @@ class Scene:
 
 
 # ----------------------------------------------------------------------------- real houses
+#: Objects that name a room's type on their own (CVDN's object names). A region whose objects point to
+#: exactly one of these types gets its name ("through the door into the kitchen"); two types at once
+#: (a bed and a stove) are no clear evidence.
+ROOM_EVIDENCE: dict[str, frozenset[str]] = {
+    "bathroom": frozenset({"toilet", "toiletpaper", "toiletbrush", "shampoo"}),
+    "kitchen": frozenset({"stove", "fridge", "microwave", "dishwasher"}),
+    "bedroom": frozenset({"bed", "nightstand"}),
+    "laundry room": frozenset({"washingmachine", "clothesdryer"}),
+}
+#: Weaker evidence, used only when no type above is named: a sofa or a fireplace makes a living room.
+_WEAK_EVIDENCE: dict[str, frozenset[str]] = {"living room": frozenset({"sofa", "fireplace"})}
+
+
+def room_type(objects: tuple[str, ...] | list[str] | set[str]) -> str | None:
+    """The room type that a region's objects make clear (``"bedroom"`` for a bed, ``"bathroom"`` for a
+    toilet, ``"kitchen"`` for a stove...), or None when they name none or several (see
+    :data:`ROOM_EVIDENCE`). CVDN knows real houses' regions only by id; people say "the kitchen"."""
+    have = set(objects)
+    for table in (ROOM_EVIDENCE, _WEAK_EVIDENCE):
+        found = [kind for kind, evidence in table.items() if have & evidence]
+        if found:
+            return found[0] if len(found) == 1 else None
+    return None
+
+
 CVDN_FILES = ("house_region_to_panorama.json", "house_obj_regions.json", "house_target_tuple.json")
 
 
@@ -250,7 +278,10 @@ def load_matterport_scene(data_dir: str | Path, scan: str, with_games: bool = Tr
         for r in regions:
             objs.setdefault(str(r), set()).add(obj)
     region_objects = {r: tuple(sorted(o)) for r, o in objs.items()}
-    labels = {r: f"room {r}" for r in sorted(set(region_of.values()) | set(region_objects), key=_num_key)}
+    labels = {
+        r: room_type(region_objects.get(r, ())) or f"room {r}"
+        for r in sorted(set(region_of.values()) | set(region_objects), key=_num_key)
+    }
     games = _cvdn_games(scan, targets.get(scan) or [], graph, cvdn / CVDN_FILES[2]) if with_games else []
     return Scene(
         name=scan,

@@ -7,6 +7,9 @@ model's source text, and :func:`step_features` the guide's look-ahead into numbe
 * human dialogs: NDH instances (:func:`ndh_examples`; the guide of an instance's last question saw its
   ``planner_path``, rebuilt here into the look-ahead steps the env would show) and whole CVDN dialogs
   (:func:`cvdn_examples`; the guide saw the shortest path from where the question was asked);
+* R2R paths (:func:`r2r_examples`): the look-ahead the env would show from a path's start, and the
+  human instruction (the part of it that covers the look-ahead), in the ``human`` style: the speaker
+  data of Speaker-Follower;
 * scripted play: :func:`scripted_examples` plays FollowerNavigator + TemplateQuestioner + TemplateGuide
   in the env and records each (observation, utterance) through :class:`RecordingPolicy`.
 
@@ -26,7 +29,7 @@ import numpy as np
 
 from gameplay.policy import slot_ids
 from gameplay.state import turn_word
-from scenarios.datasets import CVDNDialog, NDHInstance
+from scenarios.datasets import CVDNDialog, NDHInstance, R2RPath
 from scenarios.graph import wrap_angle
 from scenarios.scene import DialogTurn, Scene
 
@@ -51,6 +54,8 @@ __all__ = [
     "example_from_observation",
     "ndh_examples",
     "cvdn_examples",
+    "r2r_examples",
+    "instruction_prefix",
     "scripted_examples",
     "save_examples",
     "load_examples",
@@ -343,6 +348,57 @@ def cvdn_examples(
             )
             if ex is not None:
                 out.append(ex)
+    return out
+
+
+# ----------------------------------------------------------------------------- R2R speaker data
+def instruction_prefix(text: str, share: float) -> str:
+    """The shortest prefix of whole sentences of ``text`` holding at least ``share`` of its words (all of
+    it when ``share >= 1``): the part of an R2R instruction that covers the first steps of its path,
+    assuming the words spread evenly over the steps."""
+    text = " ".join(str(text).split())
+    if share >= 1.0:
+        return text
+    import re
+
+    sentences = [x for x in re.split(r"(?<=[.!?])\s+", text) if x]
+    total = sum(len(x.split()) for x in sentences)
+    kept, n = [], 0
+    for x in sentences:
+        kept.append(x)
+        n += len(x.split())
+        if n >= share * total:
+            break
+    return " ".join(kept)
+
+
+def r2r_examples(
+    paths: Iterable[R2RPath], scenes: Mapping[str, Scene], lookahead: int = 5, style: str = "human"
+) -> list[Example]:
+    """One guide example per R2R instruction of a path in ``scenes``: the look-ahead from the path's
+    start (heading as published), with the goal region the room of its last viewpoint, and the
+    instruction cut to the sentences that cover the first ``lookahead`` steps
+    (:func:`instruction_prefix`). The target named in the input is an object of the last room (chosen
+    by the path id), else that room's name: R2R has no target object."""
+    out = []
+    for p in paths:
+        scene = scenes.get(p.scan)
+        if scene is None or any(v not in scene.graph for v in p.path):
+            continue
+        last = p.path[-1]
+        region = scene.region(last)
+        ends = scene.region_viewpoints.get(region, (last,)) if region is not None else (last,)
+        path = lookahead_from_path(scene, p.path, p.heading, ends, lookahead)
+        objs = scene.room_objects(last)
+        target = objs[p.path_id % len(objs)] if objs else scene.room_name(last)
+        share = lookahead / max(1, len(p.path) - 1)
+        obs = {"target": target, "dialog": "", "question": "Where should I go?", "path": path}
+        for ins in p.instructions:
+            utterance = instruction_prefix(ins, share)
+            if utterance:
+                out.append(
+                    example_from_observation(GUIDE, obs, utterance, p.scan, 0, lookahead, style, "r2r")
+                )
     return out
 
 

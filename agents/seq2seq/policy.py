@@ -5,6 +5,11 @@ One class serves both roles; the role comes from the checkpoint's config. Each `
 training examples (:func:`agents.seq2seq.data.guide_input`, :func:`~agents.seq2seq.data.questioner_input`).
 Sampling is seeded per episode and per utterance (from the slot's reset seed), so what an episode hears
 does not depend on the other episodes in the batch.
+
+Pragmatic reranking (``rerank=K``, guide only): besides the decoded answer, K answers are sampled (all
+games and candidates in one batched ``generate``), and the one under which the listener
+(:data:`agents.seq2seq.listener.LISTENERS`, ``listener=follower``) gets furthest along the look-ahead is
+said; ties keep the decoded answer.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import torch
 
 from agents.checkpoints import resolve_checkpoint
 from agents.seq2seq.data import GUIDE, STYLES, StepsSinceAnswer, guide_input, questioner_input, step_features
+from agents.seq2seq.listener import LISTENERS
 from agents.seq2seq.model import Seq2SeqModel
 from agents.text import sanitize
 from gameplay.policy import reset_pairs, slot_ids
@@ -41,7 +47,13 @@ class Seq2SeqPolicy:
         max_len: longest utterance in characters (the env allows 512).
         min_tokens: generate at least this many tokens (as ``gameplay eval ... --min-tokens``).
         threads: torch CPU threads (0: leave torch's setting).
+        rerank: guide only: sample this many more candidates and say the one the listener follows best
+            (0: off).
+        listener: the listener that scores candidates (:data:`agents.seq2seq.listener.LISTENERS`).
     """
+
+    #: One ``generate`` costs about the same for one game as for many: BatchRunner gathers the games.
+    gathers_batch = True
 
     def __init__(
         self,
@@ -55,6 +67,8 @@ class Seq2SeqPolicy:
         max_len: int | str = 512,
         min_tokens: int | str = 1,
         threads: int | str = 0,
+        rerank: int | str = 0,
+        listener: str = "follower",
         **_: Any,
     ):
         if not checkpoint:
@@ -67,10 +81,20 @@ class Seq2SeqPolicy:
         seed_offset = opts.pop("seed_offset", seed_offset)
         style = opts.pop("style", style)
         min_tokens = opts.pop("min_tokens", min_tokens)
+        rerank = opts.pop("rerank", rerank)
+        listener = opts.pop("listener", listener)
         if opts:
             raise ValueError(
-                f"seq2seq: unknown option(s) {sorted(opts)}; valid: method, temperature, top_p, num_beams, seed_offset, style, min_tokens"
+                f"seq2seq: unknown option(s) {sorted(opts)}; valid: method, temperature, top_p, num_beams, seed_offset, style, min_tokens, rerank, listener"
             )
+        if listener not in LISTENERS:
+            raise ValueError(f"seq2seq: listener must be one of {sorted(LISTENERS)}, not {listener!r}")
+        try:
+            rerank = int(rerank)
+        except ValueError:
+            raise ValueError(f"seq2seq: rerank must be a whole number, not {rerank!r}") from None
+        if rerank < 0:
+            raise ValueError(f"seq2seq: rerank must be >= 0, not {rerank}")
         if style not in STYLES:
             raise ValueError(f"seq2seq: style must be one of {STYLES}, not {style!r}")
         if int(threads) > 0:
@@ -85,6 +109,9 @@ class Seq2SeqPolicy:
             int(max_len),
         )
         self.min_tokens = int(min_tokens)
+        if rerank and self.role != GUIDE:
+            raise ValueError("seq2seq: rerank is a guide option (the checkpoint is a questioner)")
+        self.rerank, self.listener = rerank, LISTENERS[listener]
         self._seeds: dict[int, int] = {}
         self._count: dict[int, int] = {}
         self._steps = StepsSinceAnswer()
@@ -140,7 +167,36 @@ class Seq2SeqPolicy:
             seed=seeds,
             min_new_tokens=self.min_tokens,
         )
+        if self.rerank:
+            texts = self._reranked(observations, sources, feats, seeds, texts)
         return [sanitize(t, self.max_len) or _FALLBACK[self.role] for t in texts]
+
+    def _reranked(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        sources: list[str],
+        feats: list | None,
+        seeds: list[int],
+        decoded: list[str],
+    ) -> list[str]:
+        """Per observation, the best of its decoded answer and ``rerank`` samples under the listener."""
+        K = self.rerank
+        rows = [i for i in range(len(sources)) for _ in range(K)]
+        samples = self.model.generate(
+            [sources[i] for i in rows],
+            [feats[i] for i in rows] if feats is not None else None,
+            method="sample",
+            temperature=self.temperature,
+            top_p=self.top_p,
+            seed=[_mix(seeds[i], 1 + j, K) for i in range(len(sources)) for j in range(K)],
+            min_new_tokens=self.min_tokens,
+        )
+        out = []
+        for i, obs in enumerate(observations):
+            candidates = [decoded[i]] + samples[i * K : (i + 1) * K]
+            scores = [self.listener(obs["path"], c) for c in candidates]
+            out.append(candidates[scores.index(max(scores))])
+        return out
 
 
 def parse_spec(spec: str) -> tuple[str, dict[str, str]]:
@@ -162,3 +218,36 @@ def _mix(seed: int, offset: int, k: int) -> int:
     x = (seed * 1_000_003 + offset * 7919 + k * 104_729 + 0x5EED) & ((1 << 63) - 1)
     x ^= x >> 31
     return (x * 0x9E3779B97F4A7C15) & ((1 << 63) - 1)
+
+
+class RetrievalGuide:
+    """``--guide retrieval:DIR``: says the human training answer whose input is nearest to this one
+    (TF-IDF cosine of the guide's source texts; :class:`agents.seq2seq.eval.Retriever`), from the pairs a
+    guide run saved beside its checkpoint (``DIR/train_pairs.jsonl``): the human-likeness baseline."""
+
+    def __init__(self, checkpoint: str, style: str = "human", max_len: int | str = 512, **_: Any):
+        from agents.seq2seq.data import load_examples
+        from agents.seq2seq.eval import Retriever
+        from scenarios.errors import DataFileError
+
+        if not checkpoint:
+            raise ValueError("retrieval: give a guide run folder, e.g. --guide retrieval:runs/guide-tiny")
+        pool = resolve_checkpoint(checkpoint, "seq2seq") / "train_pairs.jsonl"
+        if not pool.is_file():
+            raise DataFileError(pool, "no human training pairs to retrieve from")
+        pairs = [e for e in load_examples(pool) if e.role == GUIDE]
+        self.retrieve, self.style, self.max_len = Retriever(pairs), style, int(max_len)
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        """Nothing to reset: the answer depends on the observation only."""
+
+    def act(
+        self,
+        observations: Sequence[Mapping[str, Any]],
+        infos: Sequence[Mapping[str, Any]] | None = None,
+        slots: Sequence[int] | None = None,
+    ) -> list[str]:
+        srcs = [
+            guide_input(o["target"], o["dialog"], o["question"], o["path"], self.style) for o in observations
+        ]
+        return [sanitize(self.retrieve(s), self.max_len) or _FALLBACK[GUIDE] for s in srcs]

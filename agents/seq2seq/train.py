@@ -1,16 +1,19 @@
 """``gameplay train guide|questioner --config FILE [--data DIR] --out DIR``: train a seq2seq Guide or Questioner.
 
 Two phases, one straight loop: pre-training on scripted dialogs (FollowerNavigator, TemplateQuestioner
-and TemplateGuide playing procedural houses and, with ``--data``, the real houses not held out), then
+and TemplateGuide playing procedural houses and, with ``--data``, the real houses not held out) and,
+for the guide, on R2R's human route descriptions (``r2r`` key: the speaker data of Speaker-Follower,
+turned into the guide's own look-ahead input by :func:`agents.seq2seq.data.r2r_examples`), then
 fine-tuning on the human question-answer pairs of the NDH/CVDN files (``ndh``, ``cvdn`` keys), mixed with
-a share of scripted ones (``finetune_mix``; each source starts with its style word, so the model keeps
-both ways of speaking apart).
+a share of the pre-training examples (``finetune_mix``; each source starts with its style word, so the
+model keeps both ways of speaking apart).
 
 Splits are by house and deterministic: the houses of the human files are split with
 :func:`scenarios.sets.split_by_house` (``test_fraction``, ``split_seed``) into held-out test houses, never
 trained on (``gameplay eval`` scores them), and the rest; the rest again (``val_fraction``,
 ``split_seed + 1``) into validation houses (model selection) and training houses. Scripted dialogs in real
-houses use only houses outside test and validation.
+houses, and R2R paths, use only ``train`` houses of ``splits.json`` outside test and validation (the
+validation houses' R2R paths join the pre-training validation).
 
 ``--out DIR`` receives ``last/`` (model and trainer state, written at every validation: a rerun resumes
 from it), ``best/`` (lowest validation loss of the last phase), ``pretrained/`` (end of pre-training),
@@ -39,6 +42,7 @@ from agents.seq2seq.data import (
     cvdn_examples,
     load_examples,
     ndh_examples,
+    r2r_examples,
     save_examples,
     scripted_examples,
 )
@@ -56,6 +60,8 @@ class TrainConfig(Seq2SeqConfig):
     "human NDH files (relative paths are looked up in the current directory, then under --data)"
     cvdn: list[str] = field(default_factory=list)
     "human CVDN dialog files (whole dialogs, the CVDN dataset format)"
+    r2r: list[str] = field(default_factory=list)
+    "guide only: R2R files whose human instructions pre-train the guide (paths in held-out houses dropped)"
     test_fraction: float = 0.2
     "share of the human files' houses held out for evaluation (never trained on)"
     val_fraction: float = 0.15
@@ -177,6 +183,7 @@ def prepare_data(cfg: TrainConfig, data_dir: Path | None, log: Any = print) -> d
         scripted += pick_role(
             scripted_examples(real, cfg.scripted_real_episodes, cfg.seed + 1, cfg.lookahead)
         )
+    r2r_parts = _r2r_parts(cfg, data_dir, split, scenes) if role == GUIDE else {}
     val_set = load_game_set(cfg.scripted_val_games)
     scripted_val = pick_role(
         scripted_examples(val_set, cfg.scripted_val_episodes, cfg.seed + 2, cfg.lookahead)
@@ -186,6 +193,7 @@ def prepare_data(cfg: TrainConfig, data_dir: Path | None, log: Any = print) -> d
         "scripted_val": scripted_val,
         "human_train": pick(human, "train"),
         "human_val": pick(human, "val"),
+        **r2r_parts,
     }
     log(
         f"data ({time.time() - t0:.0f} s): "
@@ -193,6 +201,31 @@ def prepare_data(cfg: TrainConfig, data_dir: Path | None, log: Any = print) -> d
         + f"; human houses train/val/test {len(split['train'])}/{len(split['val'])}/{len(split['test'])}"
     )
     return {"parts": parts, "split": split}
+
+
+def _r2r_parts(
+    cfg: TrainConfig, data_dir: Path | None, split: dict[str, list[str]], scenes: dict[str, Any]
+) -> dict[str, list[Example]]:
+    """``r2r_train`` (paths in ``train`` houses outside the held-out ones) and ``r2r_val`` (paths in the
+    validation houses) guide examples of the ``r2r`` files."""
+    from scenarios.datasets import read_r2r
+    from scenarios.scene import load_matterport_scene
+    from scenarios.sets import house_splits
+
+    if not cfg.r2r:
+        return {}
+    if data_dir is None:
+        raise ScenarioError("r2r: the R2R files need --data DIR (for the houses' graphs)")
+    allowed = set(house_splits(data_dir)["train"]) - set(split["test"])
+    paths = [p for name in cfg.r2r for p in read_r2r(resolve_data_file(name, data_dir)) if p.scan in allowed]
+    scenes = dict(scenes)
+    for scan in sorted({p.scan for p in paths} - set(scenes)):
+        scenes[scan] = load_matterport_scene(data_dir, scan, with_games=False)
+    val = set(split["val"])
+    return {
+        "r2r_train": r2r_examples([p for p in paths if p.scan not in val], scenes, cfg.lookahead),
+        "r2r_val": r2r_examples([p for p in paths if p.scan in val], scenes, cfg.lookahead),
+    }
 
 
 # ----------------------------------------------------------------------------- training
@@ -341,9 +374,12 @@ def _model(cfg: TrainConfig, out: Path, texts: list[str], log: Any) -> tuple[Seq
 
 
 def _phases(cfg: TrainConfig, parts: dict[str, list[Example]]) -> list[_Phase]:
-    """Pre-training on scripted dialogs, then fine-tuning on the human ones (with scripted mixed in)."""
-    scripted, human = parts["scripted_train"], parts["human_train"]
-    phases = [_Phase("pretrain", scripted, parts["scripted_val"], cfg.pretrain_steps, cfg.lr, [], 0.0)]
+    """Pre-training on scripted dialogs and R2R instructions, then fine-tuning on the human pairs (with
+    pre-training examples mixed in)."""
+    scripted = parts["scripted_train"] + parts.get("r2r_train", [])
+    human = parts["human_train"]
+    pre_val = parts["scripted_val"] + parts.get("r2r_val", [])
+    phases = [_Phase("pretrain", scripted, pre_val, cfg.pretrain_steps, cfg.lr, [], 0.0)]
     if human and cfg.finetune_steps > 0:
         phases.append(
             _Phase(
@@ -444,7 +480,7 @@ def train(cfg: TrainConfig, out: Path, data_dir: Path | None = None, progress: b
         "split_rule": f"split_by_house(test_fraction={cfg.test_fraction}, seed={cfg.split_seed}), then "
         f"val_fraction={cfg.val_fraction} of all houses with seed {cfg.split_seed + 1}",
     }
-    scripted, human = parts["scripted_train"], parts["human_train"]
+    scripted, human = parts["scripted_train"] + parts.get("r2r_train", []), parts["human_train"]
     if not scripted and not human:
         raise ScenarioError("no training examples: check scripted_games and the human files")
     model, state = _model(cfg, out, [e.target for e in scripted + human], log)

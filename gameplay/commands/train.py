@@ -19,6 +19,7 @@ TRAINERS = {
     "asker": "agents.asking.train:main",
     "asker-search": "agents.asking.search:main",
     "guide": "agents.seq2seq.train:main_guide",
+    "guide-listener": "agents.seq2seq.listener_train:main",
     "questioner": "agents.seq2seq.train:main_questioner",
     "gameplay": "agents.finetune.train:main",
     "dagger": "agents.dagger.train:main",
@@ -38,7 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--data", default=None, help="data directory (laid out as ../shared/data)")
     t.add_argument("--out", help="output directory: checkpoints, logs; a rerun resumes from it")
     t.add_argument("--navigator", default=None, help="navigator checkpoint DIR (asker, gameplay)")
-    t.add_argument("--guide", default=None, help="guide name (gameplay): template, seq2seq:DIR, ...")
+    t.add_argument(
+        "--guide",
+        default=None,
+        help="guide name (gameplay): template, seq2seq:DIR, ...; guide-listener: the guide run to tune",
+    )
     t.add_argument("--questioner", default=None, help="questioner name (gameplay)")
     t.add_argument(
         "--set",

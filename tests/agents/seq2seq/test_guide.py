@@ -1,0 +1,228 @@
+"""The guide's R2R speaker data, the listener that reranks its answers, and the retrieval guide."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import pytest
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+
+from agents.seq2seq.data import instruction_prefix  # noqa: E402
+from agents.seq2seq.listener import follower_score, path_moves  # noqa: E402
+from scenarios.errors import ScenarioError  # noqa: E402
+
+
+def _path(turns_deg, goal_at=None, here_in_goal=False):
+    steps = [
+        {"rel_heading": math.radians(d), "in_goal": goal_at is not None and k >= goal_at, "distance": 2.0}
+        for k, d in enumerate(turns_deg)
+    ]
+    return {"here": {"in_goal": here_in_goal, "room": "room 1", "distance_to_goal": 5.0}, "steps": steps}
+
+
+# ----------------------------------------------------------------------------- R2R instructions
+def test_instruction_prefix_keeps_whole_sentences_covering_the_share():
+    text = "Walk past the sofa. Turn left at the door. Stop by the bed."
+    assert instruction_prefix(text, 1.0) == text
+    assert instruction_prefix(text, 0.5) == "Walk past the sofa. Turn left at the door."
+    assert instruction_prefix(text, 0.1) == "Walk past the sofa."
+    assert instruction_prefix("one sentence only", 0.2) == "one sentence only"
+
+
+def test_r2r_examples_are_the_guides_own_input(data_dir):
+    from agents.seq2seq.data import GUIDE, lookahead_from_path, r2r_examples
+    from scenarios.datasets import read_r2r
+    from scenarios.scene import load_matterport_scene
+
+    paths = read_r2r(data_dir / "r2r" / "R2R_val_seen.json")[:6]
+    scenes = {s: load_matterport_scene(data_dir, s, with_games=False) for s in {p.scan for p in paths}}
+    ex = r2r_examples(paths, scenes, lookahead=5)
+    assert len(ex) == sum(len(p.instructions) for p in paths)
+    first, p = ex[0], paths[0]
+    assert first.role == GUIDE and first.origin == "r2r" and first.source.startswith("human [TAR] ")
+    steps = first.observation["path"]["steps"]
+    assert [s["viewpoint"] for s in steps] == list(p.path[1:6])
+    scene = scenes[p.scan]
+    region = scene.region(p.path[-1])
+    ends = scene.region_viewpoints[region] if region is not None else (p.path[-1],)
+    assert first.observation["path"] == lookahead_from_path(scene, p.path, p.heading, ends, 5)
+    assert steps[-1]["in_goal"] or len(p.path) > 6
+    assert len(first.features) == 5
+    share = 5 / (len(p.path) - 1)
+    assert first.target == instruction_prefix(p.instructions[0], share)
+
+
+# ----------------------------------------------------------------------------- the listener
+def test_follower_score_counts_the_steps_the_follower_takes():
+    path = _path([-90, 0, 90], goal_at=2)
+    assert path_moves(path) == ([math.radians(-90), 0.0, math.radians(90)], True)
+    assert follower_score(path, "Turn left, then go straight, then turn right. Stop there.") == 4.0
+    assert follower_score(path, "Turn left, then go straight, then turn right.") == 3.0  # no stop
+    assert follower_score(path, "Turn right and go straight.") == 0.0  # wrong first turn
+    assert follower_score(path, "Bear slightly left, go straight.") == 1.5  # near: half credit
+    assert follower_score(path, "Go through the door.") == 0.0
+    # past the goal: every extra word walks the listener out
+    extra = "Turn left, go straight, turn right, turn left. Stop."
+    assert follower_score(path, extra) == 3.5
+    # not reaching the goal: a stop would end the game short of it
+    open_path = _path([0, 0])
+    assert follower_score(open_path, "Go straight, then go straight.") == 2.0
+    assert follower_score(open_path, "Go straight, then go straight, and stop.") == 1.0
+    # in the goal already: only "stop" helps
+    inside = _path([], here_in_goal=True)
+    assert follower_score(inside, "You're in the goal room, stop here.") == 1.0
+    assert follower_score(inside, "Turn left.") == -0.5
+
+
+def test_the_template_guide_is_followed_best():
+    import numpy as np
+
+    from agents.scripted.guide import TemplateGuide
+
+    rng = np.random.default_rng(0)
+    path = _path([-90, 0, 45, 180], goal_at=3)
+    for r in ("room 2", "kitchen"):
+        for s in path["steps"]:
+            s["room"], s["objects"] = r, []
+    answer = TemplateGuide().answer({"target": "bed", "path": json.dumps(path)}, rng)
+    assert follower_score(path, answer) == 5.0
+
+
+# ----------------------------------------------------------------------------- reranking and retrieval
+torch = pytest.importorskip("torch")
+pytest.importorskip("transformers")
+
+
+@pytest.fixture(scope="module")
+def guide_dir(tmp_path_factory):
+    from agents.seq2seq.data import save_examples, scripted_examples
+    from agents.seq2seq.model import Seq2SeqConfig, Seq2SeqModel
+    from agents.text import minilm_path
+    from scenarios.sets import load_game_set
+
+    if minilm_path() is None:
+        pytest.skip("the MiniLM tokenizer package is not installed")
+    guide_ex, _ = scripted_examples(load_game_set("procedural:2:5"), 6, seed=0)
+    torch.manual_seed(0)
+    cfg = Seq2SeqConfig(
+        role="guide",
+        d_model=32,
+        encoder_layers=1,
+        decoder_layers=1,
+        attention_heads=2,
+        ffn_dim=64,
+        max_source_len=96,
+        max_target_len=16,
+    )
+    m = Seq2SeqModel(cfg)
+    m.set_output_vocab([e.target for e in guide_ex])
+    out = tmp_path_factory.mktemp("guide") / "g"
+    m.save_pretrained(out, extra={"train_info": {"seen_scans": []}})
+    save_examples(out / "train_pairs.jsonl", guide_ex)
+    return out, guide_ex
+
+
+def test_reranking_says_the_candidate_the_listener_follows_best(guide_dir):
+    from gameplay.policy import resolve
+
+    ckpt, examples = guide_dir
+    obs = [dict(e.observation, path=json.dumps(e.observation["path"])) for e in examples[:6]]
+    plain = resolve("guide", f"seq2seq:{ckpt}")
+    ranked = resolve("guide", f"seq2seq:{ckpt},rerank=4")
+    for p in (plain, ranked):
+        p.reset(list(range(len(obs))))
+    base, best = plain.act(obs), ranked.act(obs)
+    scores = [
+        (follower_score(o["path"], a), follower_score(o["path"], b)) for o, a, b in zip(obs, base, best)
+    ]
+    assert all(b >= a for a, b in scores)
+    ranked.reset(list(range(len(obs))))
+    assert ranked.act(obs) == best  # seeded: the same candidates again
+    # one game's answer does not depend on the others in the batch
+    ranked.reset(list(range(len(obs))))
+    assert ranked.act(obs[2:3], slots=[2]) == best[2:3]
+
+
+def test_rerank_options_are_checked(guide_dir):
+    from gameplay.policy import resolve
+
+    ckpt, _ = guide_dir
+    for bad, msg in (("rerank=-1", ">= 0"), ("rerank=x", "whole number"), ("listener=oracle", "listener")):
+        with pytest.raises(ValueError, match=msg):
+            resolve("guide", f"seq2seq:{ckpt},{bad}")
+
+
+def test_retrieval_guide_says_the_nearest_human_answer(guide_dir):
+    from gameplay.policy import resolve
+
+    ckpt, examples = guide_dir
+    guide = resolve("guide", f"retrieval:{ckpt}")
+    guide.reset([0, 1])
+    obs = [dict(e.observation) for e in examples[:2]]
+    assert guide.act(obs) == [e.target for e in examples[:2]]  # its own inputs: its own answers
+
+
+def test_guide_listener_trainer_runs_resumes_and_loads(tmp_path):
+    from argparse import Namespace
+
+    from agents.seq2seq.listener_train import main as listener_main
+    from agents.seq2seq.train import main_guide
+    from agents.text import minilm_path
+    from gameplay.policy import resolve
+
+    if minilm_path() is None:
+        pytest.skip("the MiniLM tokenizer package is not installed")
+    tiny = dict(
+        d_model=32,
+        encoder_layers=1,
+        decoder_layers=1,
+        attention_heads=2,
+        ffn_dim=64,
+        max_source_len=96,
+        max_target_len=12,
+    )
+    sets = [f"{k}={v}" for k, v in tiny.items()] + [
+        "scripted_games=procedural:1:3",
+        "scripted_episodes=6",
+        "scripted_val_games=procedural:1:4",
+        "scripted_val_episodes=2",
+        "batch_size=4",
+        "eval_every=2",
+        "pretrain_steps=2",
+        "threads=1",
+    ]
+    run = tmp_path / "guide"
+    args = Namespace(
+        config="agents/configs/guide-tiny.yaml",
+        data=None,
+        out=str(run),
+        overrides=sets + ["r2r=[]"],
+        show_config=False,
+    )
+    assert main_guide(args) == 0
+    out = tmp_path / "tuned"
+    largs = Namespace(
+        config="agents/configs/guide-listener-tiny.yaml",
+        data=None,
+        out=str(out),
+        guide=str(run),
+        overrides=["style=scripted", "steps=2", "eval_every=1", "batch_size=2", "samples=2", "val_inputs=4"],
+        show_config=False,
+    )
+    assert listener_main(largs) == 0
+    log = (out / "log.jsonl").read_text().splitlines()
+    assert [json.loads(x)["step"] for x in log] == [1, 2]
+    assert listener_main(largs) == 0 and (out / "log.jsonl").read_text().splitlines() == log  # resumed: done
+    policy = resolve("guide", f"seq2seq:{out}")  # the run folder is the checkpoint
+    assert policy.role == "guide"
+    assert (out / "best" / "train_pairs.jsonl").is_file() or not (
+        run / "best" / "train_pairs.jsonl"
+    ).is_file()
+    with pytest.raises(ScenarioError, match="another config"):
+        listener_main(Namespace(**{**vars(largs), "overrides": largs.overrides + ["kl_coef=1.0"]}))
+    with pytest.raises(ScenarioError, match="no 'human'-style"):
+        listener_main(Namespace(**{**vars(largs), "out": str(tmp_path / "t2"), "overrides": ["steps=1"]}))

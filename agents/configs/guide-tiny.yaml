@@ -1,5 +1,5 @@
 # Seq2seq Guide, tiny: pre-trained on R2R's human route descriptions and scripted dialogs, then
-# fine-tuned on NDH's human answers. About 20 minutes on one CPU core.
+# fine-tuned on NDH's human answers. About 25 minutes on one CPU core (1,100 steps).
 #   gameplay train guide --config agents/configs/guide-tiny.yaml --data ../shared/data --out runs/guide-tiny
 # `gameplay train guide --show-config` lists every key with its doc and default.
 # The held-out houses (test_fraction 0.33, val_fraction 0.15, split_seed 0) are the game-play
@@ -30,7 +30,7 @@ lr: 0.001
 finetune_lr: 0.0003
 warmup_steps: 0
 lr_schedule: constant
-pretrain_steps: 1200
+pretrain_steps: 800
 finetune_steps: 300
 finetune_mix: 0.25
 eval_every: 100

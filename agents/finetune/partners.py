@@ -137,8 +137,22 @@ def sample_ids(
     own copies) and their log-probabilities."""
     model.eval()
     tok = model.tokenizer
-    enc, mask = model.encode(model.encode_sources(sources, features))
-    b = len(sources)
+    batch = model.encode_sources(sources, features)
+    enc, mask = model.encode(batch)
+    with model.decoder_context(batch):
+        dec, total = _draw(model, enc, mask, rng, min_tokens, len(sources))
+    rows = []
+    for row in dec[:, 1:]:
+        end = (row == tok.sep_token_id).nonzero()
+        rows.append((row[: int(end[0]) + 1] if len(end) else row).clone())  # not a view: pickles alone
+    return rows, total.tolist()
+
+
+def _draw(
+    model: Seq2SeqModel, enc: Any, mask: torch.Tensor, rng: Any, min_tokens: int, b: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The token-by-token draws of :func:`sample_ids`: (decoder ids (B, 1 + U), log-probabilities (B,))."""
+    tok = model.tokenizer
     dec = torch.full((b, 1), tok.cls_token_id, dtype=torch.long)
     done = torch.zeros(b, dtype=torch.bool)
     total = torch.zeros(b)
@@ -153,11 +167,7 @@ def sample_ids(
         done |= nxt == tok.sep_token_id
         if bool(done.all()):
             break
-    rows = []
-    for row in dec[:, 1:]:
-        end = (row == tok.sep_token_id).nonzero()
-        rows.append((row[: int(end[0]) + 1] if len(end) else row).clone())  # not a view: pickles alone
-    return rows, total.tolist()
+    return dec, total
 
 
 def utterance_logps(model: Seq2SeqModel, said: Sequence[Said], min_tokens: int = 1) -> torch.Tensor:

@@ -15,7 +15,15 @@ BERT checkpoint (``encoder_init: minilm``) maps onto the encoder weight for weig
 (:func:`init_encoder_from_bert`), without the heavier BERT-with-cross-attention decoder.
 
 The guide also gets the look-ahead steps as numbers (:func:`agents.seq2seq.data.step_features`):
-each step is projected to one extra encoder position in front of the tokens.
+each step is projected to one extra encoder position in front of the tokens, and (``step_context``) all
+of them to one vector added to every decoder input, so that its answers follow the route from the
+first training step. The encoder's states are centred over the source and normalised per position
+before the decoder reads them. Without these two, the tiny guide trained on R2R and scripted answers
+said one sentence to every input: its encoder learned to output a constant (std across tokens 0.001
+after 100 steps, on two seeds), a bias for the decoder's language model, and the decoder never
+learned to attend to its long (~120-token) source. With them, on the same data, the validation loss of
+the scripted answers is 0.885 with the matched sources and 1.234 with shuffled ones after 400 steps
+(0.913 / 1.249 on a second seed).
 
 Decoding (:meth:`Seq2SeqModel.generate`) is batched: greedy, beam, or sampling with temperature and
 top-p from one ``torch.Generator`` per row, so a row's sample depends on its own seed only, never on
@@ -24,9 +32,10 @@ the batch it is decoded in.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,7 +56,7 @@ __all__ = [
     "FORMAT_VERSION",
 ]
 
-FORMAT_VERSION = 2  # 2: output layer no longer tied to the embeddings
+FORMAT_VERSION = 3  # 2: output layer no longer tied to the embeddings; 3: centred encoder states
 CONFIG_FILE = "seq2seq_config.json"
 WEIGHTS_FILE = "model.safetensors"
 
@@ -78,6 +87,8 @@ class Seq2SeqConfig:
     "look-ahead steps the guide reads as numbers (one encoder position each)"
     step_features: bool = True
     "guide only: add the look-ahead steps as numeric features besides their text"
+    step_context: bool = True
+    "guide with step_features: the decoder also gets the look-ahead steps' numbers directly, one projected vector added to every decoder input, so that its answers depend on the route from the first step (through cross-attention alone, the tiny guide never learned to read its long source)"
     encoder_init: str = ""
     "initialise the encoder from a local BERT checkpoint: '' (random), 'minilm' (the MiniLM package) or a folder"
 
@@ -105,6 +116,7 @@ ARCH_FIELDS = (
     "ffn_dim",
     "lookahead",
     "step_features",
+    "step_context",
 )
 
 
@@ -145,6 +157,24 @@ def _bart_config(cfg: Seq2SeqConfig, tok: Any, max_positions: int) -> Any:
     )
 
 
+class _WithContext(nn.Module):
+    """The decoder's embedding LayerNorm with a per-example context vector added to its input: the
+    model sets ``context`` (B, D) around each decoder call (rows are repeated for beams)."""
+
+    def __init__(self, norm: nn.Module):
+        super().__init__()
+        self.norm = norm
+        self.context: torch.Tensor | None = None
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:  # (B', U, D)
+        c = self.context
+        if c is not None:
+            if h.shape[0] != c.shape[0]:
+                c = c.repeat_interleave(h.shape[0] // c.shape[0], dim=0)
+            h = h + c[:, None, :].to(h.dtype)
+        return self.norm(h)
+
+
 class Seq2SeqModel(nn.Module):
     """A BART encoder-decoder for one role, with its tokenizer and (guide) a step-feature projection.
 
@@ -169,6 +199,13 @@ class Seq2SeqModel(nn.Module):
         shared = self.bart.model.shared  # one input embedding for encoder and decoder (not the output)
         self.bart.model.encoder.embed_tokens = self.bart.model.decoder.embed_tokens = shared
         self.feature_proj = nn.Linear(_n_step_features(), config.d_model) if config.n_features else None
+        self.context_proj = None
+        if config.n_features and config.step_context:
+            self.context_proj = nn.Linear(config.n_features * _n_step_features(), config.d_model)
+            nn.init.zeros_(self.context_proj.weight)  # starts neutral: the token embeddings are ~0.25 in norm
+            nn.init.zeros_(self.context_proj.bias)
+            dec = self.bart.model.decoder
+            dec.layernorm_embedding = _WithContext(dec.layernorm_embedding)
         tok = self.tokenizer
         self._special = sorted(set(tok.all_special_ids) - {tok.sep_token_id})  # never generated
         # The tokens the decoder may produce (set from the training targets by set_output_vocab): the
@@ -241,9 +278,33 @@ class Seq2SeqModel(nn.Module):
         return emb, mask
 
     def encode(self, batch: dict[str, torch.Tensor]) -> tuple[Any, torch.Tensor]:
-        """Run the encoder: (BaseModelOutput with last_hidden_state (B, S, D), attention mask (B, S))."""
+        """Run the encoder: (BaseModelOutput with last_hidden_state (B, S, D), attention mask (B, S)).
+
+        The states the decoder attends to are centred over the source positions and normalised per
+        position (no affine): a constant encoder output, the shortcut by which the encoder collapsed
+        into a bias for the decoder's language model (every answer the same, whatever the input), is
+        then impossible, so the decoder can only gain from reading what differs between inputs."""
         emb, mask = self._encoder_inputs(batch)
-        return self.bart.get_encoder()(inputs_embeds=emb, attention_mask=mask), mask
+        out = self.bart.get_encoder()(inputs_embeds=emb, attention_mask=mask)
+        h = out.last_hidden_state  # (B, S, D)
+        m = mask.unsqueeze(-1).to(h.dtype)  # (B, S, 1)
+        mean = (h * m).sum(1, keepdim=True) / m.sum(1, keepdim=True).clamp(min=1.0)  # (B, 1, D)
+        out.last_hidden_state = nn.functional.layer_norm(h - mean, (h.shape[-1],))
+        return out, mask
+
+    @contextlib.contextmanager
+    def decoder_context(self, batch: dict[str, torch.Tensor]) -> Iterator[None]:
+        """While inside, decoder calls add the projected look-ahead numbers (``step_context``) of
+        ``batch`` to every decoder input; a no-op for a model without them."""
+        if self.context_proj is None:
+            yield
+            return
+        holder = self.bart.model.decoder.layernorm_embedding
+        holder.context = self.context_proj(batch["features"].flatten(1))  # (B, D)
+        try:
+            yield
+        finally:
+            holder.context = None
 
     def forward(self, batch: dict[str, torch.Tensor], targets: torch.Tensor | None = None) -> Seq2SeqOutput:
         """Teacher-forced logits (B, U, K) over the output vocabulary (:attr:`output_ids`) for ``targets``
@@ -256,15 +317,16 @@ class Seq2SeqModel(nn.Module):
         else:
             dec_in = targets[:, :-1].clamp(min=0)  # (B, U): [CLS] w1 .. wn (pads -> 0 = [PAD])
             labels = targets[:, 1:]  # (B, U): w1 .. wn [SEP]
-        hidden = self.bart.model(
-            encoder_outputs=enc,
-            attention_mask=mask,
-            decoder_input_ids=dec_in,
-            decoder_attention_mask=(dec_in != self.tokenizer.pad_token_id).long()
-            if labels is not None
-            else None,
-            use_cache=False,
-        ).last_hidden_state  # (B, U, D)
+        with self.decoder_context(batch):
+            hidden = self.bart.model(
+                encoder_outputs=enc,
+                attention_mask=mask,
+                decoder_input_ids=dec_in,
+                decoder_attention_mask=(dec_in != self.tokenizer.pad_token_id).long()
+                if labels is not None
+                else None,
+                use_cache=False,
+            ).last_hidden_state  # (B, U, D)
         ids = self.output_ids  # (K,)
         weight = self.bart.lm_head.weight[ids]  # (K, D)
         logits = hidden @ weight.T + self.bart.final_logits_bias[0, ids]  # (B, U, K)
@@ -324,9 +386,10 @@ class Seq2SeqModel(nn.Module):
         processors = LogitsProcessorList([_VocabMask(self.output_mask)])
         if method == "sample":
             processors.append(_SeededSampler(_generators(seed, len(sources)), temperature, top_p))
-        out = self.bart.generate(
-            encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
-        )  # (B, U)
+        with self.decoder_context(batch):
+            out = self.bart.generate(
+                encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
+            )  # (B, U)
         self.train(was_training)
         return [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
 

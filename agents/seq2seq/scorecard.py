@@ -68,7 +68,9 @@ def test_houses(data_dir: Path) -> tuple[str, ...]:
 
 
 # ----------------------------------------------------------------------------- informativeness
-def write_spec(guides: dict[str, list[str]], navigators: Sequence[str], data_dir: Path, out: Path) -> dict:
+def write_spec(
+    guides: dict[str, list[str]], navigators: Sequence[str], data_dir: Path, out: Path, part: str = "test"
+) -> dict:
     """The tournament spec of every (listener, guide, seed) lineup, plus each listener with no questions."""
     from agents.dagger.houses import cvdn_spec
 
@@ -93,10 +95,10 @@ def write_spec(guides: dict[str, list[str]], navigators: Sequence[str], data_dir
                         "guide": spec,
                     }
                 )
-    houses = test_houses(data_dir)
+    houses = test_houses(data_dir, part)
     spec = {
         "name": "guide-scorecard",
-        "description": f"guides x listeners, regular every:4, CVDN games of {len(houses)} held-out train-split houses",
+        "description": f"guides x listeners, regular every:4, CVDN games of the {len(houses)} {part} houses",
         "scenarios": [cvdn_spec(houses)],
         "seeds": 1,
         "mode": "regular",
@@ -166,9 +168,9 @@ def _bleu(hyps: Sequence[str], refs: Sequence[Sequence[str]]) -> float:
     return round(float(sacrebleu.corpus_bleu([h.lower() for h in hyps], streams).score), 2)
 
 
-def bleu_scores(guides: dict[str, list[str]], data_dir: Path) -> dict[str, Any]:
+def bleu_scores(guides: dict[str, list[str]], data_dir: Path, part: str = "test") -> dict[str, Any]:
     """Per guide name: BLEU on held-out NDH answers and R2R instructions, per seed and their mean."""
-    houses = set(test_houses(data_dir))
+    houses = set(test_houses(data_dir, part))
     sets = {"ndh": _ndh_observations(data_dir, houses), "r2r": _r2r_observations(data_dir, houses)}
     out: dict[str, Any] = {"houses": sorted(houses), "pairs": {k: len(v[0]) for k, v in sets.items()}}
     for name, specs in guides.items():
@@ -284,6 +286,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         s.add_argument("--guide", action="append", required=True, metavar="NAME=SPEC")
         s.add_argument("--data", required=True)
         s.add_argument("--out", required=True)
+        s.add_argument(
+            "--houses",
+            choices=["test", "val"],
+            default="test",
+            help="the navigator's test houses, or its validation houses (to choose variants)",
+        )
         if name == "spec":
             s.add_argument(
                 "--navigator",
@@ -299,11 +307,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--plot", default="")
     args = p.parse_args(argv)
     if args.cmd == "spec":
-        spec = write_spec(parse_guides(args.guide), args.navigator, Path(args.data), Path(args.out))
+        spec = write_spec(
+            parse_guides(args.guide), args.navigator, Path(args.data), Path(args.out), args.houses
+        )
         print(f"wrote {args.out}: {len(spec['lineups'])} lineups")
         return 0
     if args.cmd == "bleu":
-        scores = bleu_scores(parse_guides(args.guide), Path(args.data))
+        scores = bleu_scores(parse_guides(args.guide), Path(args.data), args.houses)
         Path(args.out).write_text(json.dumps(scores, indent=2) + "\n")
         for name in parse_guides(args.guide):
             print(f"{name}: BLEU NDH {scores[name]['bleu_ndh']}, R2R {scores[name]['bleu_r2r']}")

@@ -91,7 +91,7 @@ class TrainConfig(Seq2SeqConfig):
     lr_schedule: str = "constant"
     "constant, or cosine (decay to 10% over each phase, after the warm-up); constant with no warm-up is the default because the guide's encoder collapsed (its output the same for every input) whenever the early learning rate was low: with 50 warm-up steps, and with cosine decay"
     pretrain_steps: int = 400
-    "optimiser steps on scripted dialogs"
+    "optimiser steps on scripted dialogs (and R2R instructions)"
     finetune_steps: int = 300
     "optimiser steps on human pairs (skipped when there are none)"
     finetune_mix: float = 0.25

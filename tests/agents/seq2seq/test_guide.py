@@ -226,3 +226,82 @@ def test_guide_listener_trainer_runs_resumes_and_loads(tmp_path):
         listener_main(Namespace(**{**vars(largs), "overrides": largs.overrides + ["kl_coef=1.0"]}))
     with pytest.raises(ScenarioError, match="no 'human'-style"):
         listener_main(Namespace(**{**vars(largs), "out": str(tmp_path / "t2"), "overrides": ["steps=1"]}))
+
+
+# ----------------------------------------------------------------------------- the model reads its input
+def test_encoder_states_cannot_collapse_to_a_constant():
+    """The states the decoder attends to are centred over the source and normalised per position, so
+    a constant encoder (the collapse of the earlier tiny guides) gives no shortcut to the decoder."""
+    from agents.seq2seq.model import Seq2SeqConfig, Seq2SeqModel
+    from agents.text import minilm_path
+
+    if minilm_path() is None:
+        pytest.skip("the MiniLM tokenizer package is not installed")
+    torch.manual_seed(0)
+    m = Seq2SeqModel(
+        Seq2SeqConfig(
+            role="guide", d_model=32, encoder_layers=1, decoder_layers=1, attention_heads=2, ffn_dim=64
+        )
+    )
+    with torch.no_grad():
+        for p in m.bart.get_encoder().layers[-1].fc2.parameters():
+            p.zero_()
+        m.bart.get_encoder().layers[-1].final_layer_norm.weight.zero_()  # force a constant raw output
+    b = m.encode_sources(["human [TAR] bed [NAV] where? [SEP] 1: left", "go"], None)
+    out, mask = m.encode(b)
+    h = out.last_hidden_state  # (B, S, D)
+    valid = mask.bool()
+    assert torch.allclose(h[valid], torch.zeros_like(h[valid]), atol=1e-4)  # constant in -> zeros out
+    with torch.no_grad():
+        torch.manual_seed(1)
+        m2 = Seq2SeqModel(m.config)
+        h2 = m2.encode(b)[0].last_hidden_state
+    assert torch.allclose(h2[valid].pow(2).mean(-1), torch.ones(int(valid.sum())), atol=1e-3)
+
+
+def test_step_context_conditions_the_decoder_on_the_route():
+    from agents.seq2seq.model import Seq2SeqConfig, Seq2SeqModel
+    from agents.text import minilm_path
+
+    if minilm_path() is None:
+        pytest.skip("the MiniLM tokenizer package is not installed")
+    torch.manual_seed(0)
+    cfg = Seq2SeqConfig(
+        role="guide",
+        d_model=32,
+        encoder_layers=1,
+        decoder_layers=1,
+        attention_heads=2,
+        ffn_dim=64,
+        dropout=0.0,
+    )
+    m = Seq2SeqModel(cfg)
+    assert m.context_proj is not None and float(m.context_proj.weight.abs().sum()) == 0.0  # starts neutral
+    with torch.no_grad():
+        m.context_proj.weight.normal_()
+    m.eval()
+    feats_a = [[[0.0, 1.0, 0, 0, 0.4, 0, 1]] * 5]
+    feats_b = [[[1.0, 0.0, 0, 0, 0.4, 0, 1]] * 5]
+    src = ["human [TAR] bed [NAV] where? [SEP]"]
+    tgt = m.encode_targets(["turn left"])
+    with torch.no_grad():
+        la = m(m.encode_sources(src, feats_a), tgt).logits
+        lb = m(m.encode_sources(src, feats_b), tgt).logits
+    assert not torch.allclose(la, lb)
+    assert m.bart.model.decoder.layernorm_embedding.context is None  # only set around a decoder call
+    # generate (greedy and beam) runs with the context too, and without a step_context it is off
+    assert m.generate(src, feats_a, max_new_tokens=3) and m.generate(
+        src, feats_a, method="beam", max_new_tokens=3
+    )
+    plain = Seq2SeqModel(
+        Seq2SeqConfig(
+            role="guide",
+            d_model=32,
+            encoder_layers=1,
+            decoder_layers=1,
+            attention_heads=2,
+            ffn_dim=64,
+            step_context=False,
+        )
+    )
+    assert plain.context_proj is None

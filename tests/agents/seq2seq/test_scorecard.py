@@ -34,7 +34,7 @@ def test_scorecard_end_to_end(data_dir, tmp_path, monkeypatch):
     from gameplay.tournament import parse_spec, run_tournament
 
     house = scorecard.test_houses(data_dir)[0]
-    monkeypatch.setattr(scorecard, "test_houses", lambda d: (house,))
+    monkeypatch.setattr(scorecard, "test_houses", lambda d, part="test": (house,))
     guides = scorecard.parse_guides(["template=template", "random=random-answer"])
     spec_file = tmp_path / "spec.yaml"
     spec = scorecard.write_spec(guides, [], data_dir, spec_file)

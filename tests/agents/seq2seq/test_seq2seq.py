@@ -175,7 +175,8 @@ def test_encoder_init_from_bert_matches_bert(tmp_path):
     m.eval()
     bert.eval()
     b = m.encode_sources(["sofa [SEP] where is the kitchen?", "go left"])  # BERT's own vocabulary
-    ours = m.encode(b)[0].last_hidden_state
+    emb, mask = m._encoder_inputs(b)
+    ours = m.bart.get_encoder()(inputs_embeds=emb, attention_mask=mask).last_hidden_state  # before centring
     theirs = bert(input_ids=b["input_ids"], attention_mask=b["attention_mask"]).last_hidden_state
     valid = b["attention_mask"].bool()
     assert torch.allclose(ours[valid], theirs[valid], atol=2e-3)  # LayerNorm eps differs (1e-5 vs 1e-12)

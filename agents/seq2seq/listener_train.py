@@ -7,7 +7,7 @@ straight loop of named steps:
    will play in (by default ``human``: R2R instructions and NDH answers), and those of its validation
    houses for validation;
 2. **sample** -- ``samples`` answers per input of a batch, drawn from the guide itself (temperature 1,
-   :func:`agents.finetune.partners.sample_ids`);
+   no top-p; :meth:`Seq2SeqModel.generate` with its KV cache, every row from its own seed);
 3. **reward** -- each answer's listener score (:data:`agents.seq2seq.listener.LISTENERS`: how far the
    scripted follower gets along the look-ahead with it), minus ``kl_coef`` times its log-probability
    ratio to the frozen supervised guide, so that the answers stay close to what it learned from people;
@@ -107,13 +107,20 @@ def _step_loss(
     model: Seq2SeqModel, ref: Seq2SeqModel, batch: list[Example], cfg: ListenerConfig, rng: torch.Generator
 ) -> tuple[torch.Tensor, float]:
     """The REINFORCE loss of one batch (sample, reward, baseline) and its mean listener score."""
-    from agents.finetune.partners import Said, sample_ids, utterance_logps
+    from agents.finetune.partners import Said, utterance_logps
 
     listener = LISTENERS[cfg.listener]
     rows = [e for e in batch for _ in range(cfg.samples)]
-    ids, _ = sample_ids(model, [e.source for e in rows], [e.features for e in rows], rng, cfg.min_tokens)
-    tok = model.tokenizer
-    texts = [" ".join(tok.decode(r.tolist(), skip_special_tokens=True).split()) for r in ids]
+    seeds = torch.randint(0, 2**62, (len(rows),), generator=rng).tolist()
+    texts, ids = model.generate(  # temperature 1, no top-p: the distribution REINFORCE differentiates
+        [e.source for e in rows],
+        [e.features for e in rows],
+        method="sample",
+        top_p=1.0,
+        seed=seeds,
+        min_new_tokens=cfg.min_tokens,
+        return_ids=True,
+    )
     said = [Said(e.source, e.features, r, 0.0) for e, r in zip(rows, ids)]
     score = torch.tensor([listener(e.observation["path"], t) for e, t in zip(rows, texts)])  # (B K,)
     logp = utterance_logps(model, said, cfg.min_tokens)  # (B K,) with grad

@@ -353,13 +353,15 @@ class Seq2SeqModel(nn.Module):
         max_new_tokens: int | None = None,
         seed: int | Sequence[int] | Sequence[torch.Generator] | None = 0,
         min_new_tokens: int = 1,
-    ) -> list[str]:
+        return_ids: bool = False,
+    ) -> list[str] | tuple[list[str], list[torch.Tensor]]:
         """Decode one utterance per source, batched.
 
         ``method`` is ``greedy``, ``beam`` (``num_beams``) or ``sample`` (``temperature``, nucleus
         ``top_p``). Sampling draws row i from its own generator: ``seed`` is an int (row i uses seed + i),
         one int per row, or one ``torch.Generator`` per row (advanced in place). At least
         ``min_new_tokens`` (and one) tokens are generated, never a special token but ``[SEP]``.
+        With ``return_ids``, also each row's generated token ids (``w1 .. wn [SEP]``).
         """
         from transformers import GenerationConfig, LogitsProcessorList
 
@@ -391,7 +393,14 @@ class Seq2SeqModel(nn.Module):
                 encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
             )  # (B, U)
         self.train(was_training)
-        return [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
+        texts = [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
+        if not return_ids:
+            return texts
+        ids = []
+        for row in out[:, 1:]:  # after the decoder start token: w1 .. wn [SEP] (then padding)
+            end = (row == tok.sep_token_id).nonzero()
+            ids.append((row[: int(end[0]) + 1] if len(end) else row).clone())
+        return texts, ids
 
     # ------------------------------------------------------------------ checkpoints
     def save_pretrained(self, folder: str | Path, extra: dict | None = None) -> None:

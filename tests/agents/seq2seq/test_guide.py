@@ -305,3 +305,20 @@ def test_step_context_conditions_the_decoder_on_the_route():
         )
     )
     assert plain.context_proj is None
+
+
+def test_generate_returns_the_ids_it_sampled(guide_dir):
+    from agents.finetune.partners import Said, utterance_logps
+    from agents.seq2seq.model import Seq2SeqModel
+
+    ckpt, examples = guide_dir
+    m = Seq2SeqModel.from_pretrained(ckpt)
+    ex = examples[:4]
+    srcs, feats = [e.source for e in ex], [e.features for e in ex]
+    texts, ids = m.generate(srcs, feats, method="sample", top_p=1.0, seed=[5, 6, 7, 8], return_ids=True)
+    assert texts == m.generate(srcs, feats, method="sample", top_p=1.0, seed=[5, 6, 7, 8])
+    tok = m.tokenizer
+    for t, row in zip(texts, ids):
+        assert " ".join(tok.decode(row.tolist(), skip_special_tokens=True).split()) == t
+    lp = utterance_logps(m, [Said(s, f, r, 0.0) for s, f, r in zip(srcs, feats, ids)])
+    assert lp.shape == (4,) and bool((lp < 0).all())

@@ -387,7 +387,9 @@ class Seq2SeqModel(nn.Module):
         )
         processors = LogitsProcessorList([_VocabMask(self.output_mask)])
         if method == "sample":
-            processors.append(_SeededSampler(_generators(seed, len(sources)), temperature, top_p))
+            processors.append(
+                _SeededSampler(_generators(seed, len(sources)), temperature, top_p, self.output_ids)
+            )
         with self.decoder_context(batch):
             out = self.bart.generate(
                 encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
@@ -484,28 +486,31 @@ class _VocabMask:
 
 
 class _SeededSampler:
-    """A logits processor that samples each row from its own generator (temperature, top-p) and leaves
-    only the drawn token possible, so that greedy search then takes it."""
+    """A logits processor that samples each row from its own generator (temperature, top-p) over the
+    output vocabulary ``ids`` and leaves only the drawn token possible, so that greedy search then
+    takes it."""
 
-    def __init__(self, generators: list[torch.Generator], temperature: float, top_p: float):
+    def __init__(
+        self, generators: list[torch.Generator], temperature: float, top_p: float, ids: torch.Tensor
+    ):
         if temperature <= 0:
             raise ValueError(f"temperature must be > 0, got {temperature}")
         if not 0 < top_p <= 1:
             raise ValueError(f"top_p must be in (0, 1], got {top_p}")
-        self.generators, self.temperature, self.top_p = generators, temperature, top_p
+        self.generators, self.temperature, self.top_p, self.ids = generators, temperature, top_p, ids
 
     def __call__(self, input_ids: torch.Tensor, scores: torch.Tensor) -> torch.Tensor:
-        probs = torch.softmax(scores.float() / self.temperature, dim=-1)  # (B, V)
+        probs = torch.softmax(scores[:, self.ids].float() / self.temperature, dim=-1)  # (B, K)
         if self.top_p < 1.0:
             sp, si = probs.sort(dim=-1, descending=True)
             keep = sp.cumsum(-1) - sp < self.top_p  # the smallest prefix with mass >= top_p
-            sp = sp * keep
-            probs = torch.zeros_like(probs).scatter(-1, si, sp)
-        out = torch.full_like(scores, float("-inf"))
-        for i in range(scores.shape[0]):
-            k = torch.multinomial(probs[i], 1, generator=self.generators[i])
-            out[i, k] = 0.0
-        return out
+            probs = torch.zeros_like(probs).scatter(-1, si, sp * keep)
+        # inverse CDF with one uniform draw per row from the row's own generator: vectorised, and a
+        # row's draw still depends on its generator only (multinomial per row cost 1 ms a call)
+        u = torch.stack([torch.rand((), generator=g, dtype=torch.float64) for g in self.generators])  # (B,)
+        cdf = probs.double().cumsum(dim=-1)  # (B, K)
+        k = torch.searchsorted(cdf, (u * cdf[:, -1]).unsqueeze(1)).clamp(max=probs.shape[1] - 1)  # (B, 1)
+        return torch.full_like(scores, float("-inf")).scatter(1, self.ids[k], 0.0)
 
 
 def _generators(seed: Any, n: int) -> list[torch.Generator]:

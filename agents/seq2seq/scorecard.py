@@ -40,6 +40,8 @@ __all__ = ["parse_guides", "write_spec", "bleu_scores", "scorecard_table", "main
 
 NDH_FILE = "ndh/val_seen.json"
 R2R_FILES = ("r2r/R2R_train.json", "r2r/R2R_val_seen.json")
+#: R2R paths scored for BLEU (the first of the held-out houses' paths, in file order).
+R2R_MAX_PATHS = 300
 LOOKAHEAD = 5
 #: The navigator trainer's NDH house split (agents/configs/navigator-gameplay-tiny.yaml).
 SPLIT = {"ndh": NDH_FILE, "test_fraction": 0.33, "val_fraction": 0.15, "seed": 0}
@@ -58,18 +60,24 @@ def parse_guides(items: Sequence[str]) -> dict[str, list[str]]:
     return out
 
 
-def test_houses(data_dir: Path) -> tuple[str, ...]:
-    """The game-play navigator's held-out test houses (with CVDN games)."""
+def test_houses(data_dir: Path, part: str = "test") -> tuple[str, ...]:
+    """The game-play navigator's held-out test houses (``part="val"``: its validation houses, where
+    variants are chosen before the test is run once)."""
     from agents.dagger.houses import house_split
 
-    return house_split(
-        data_dir, SPLIT["ndh"], SPLIT["test_fraction"], SPLIT["val_fraction"], SPLIT["seed"]
-    ).test
+    split = house_split(data_dir, SPLIT["ndh"], SPLIT["test_fraction"], SPLIT["val_fraction"], SPLIT["seed"])
+    return getattr(split, part)
 
 
 # ----------------------------------------------------------------------------- informativeness
 def write_spec(
-    guides: dict[str, list[str]], navigators: Sequence[str], data_dir: Path, out: Path, part: str = "test"
+    guides: dict[str, list[str]],
+    navigators: Sequence[str],
+    data_dir: Path,
+    out: Path,
+    part: str = "test",
+    limit: int = 0,
+    first_seed: int = 0,
 ) -> dict:
     """The tournament spec of every (listener, guide, seed) lineup, plus each listener with no questions."""
     from agents.dagger.houses import cvdn_spec
@@ -84,7 +92,7 @@ def write_spec(
                 {"name": f"{lname}.{k}@none.0", "navigator": nav, "mode": "general", "asking": "never"}
             )
     for gname, specs in guides.items():
-        for j, spec in enumerate(specs):
+        for j, spec in enumerate(specs, first_seed):
             lineups.append({"name": f"follower.0@{gname}.{j}", "navigator": "follower", "guide": spec})
             if navigators:
                 k = j % len(navigators)
@@ -96,6 +104,7 @@ def write_spec(
                     }
                 )
     houses = test_houses(data_dir, part)
+    houses = houses[:limit] if limit > 0 else houses
     spec = {
         "name": "guide-scorecard",
         "description": f"guides x listeners, regular every:4, CVDN games of the {len(houses)} {part} houses",
@@ -137,7 +146,7 @@ def _r2r_observations(data_dir: Path, houses: set[str]) -> tuple[list[dict], lis
         s: load_matterport_scene(data_dir, s, with_games=False) for s in sorted({p.scan for p in paths})
     }
     obs, refs = [], []
-    for p in paths:
+    for p in paths[:R2R_MAX_PATHS]:
         ex = r2r_examples([p], scenes, LOOKAHEAD)
         if ex:
             obs.append(dict(ex[0].observation or {}))
@@ -190,13 +199,20 @@ def bleu_scores(guides: dict[str, list[str]], data_dir: Path, part: str = "test"
 
 
 # ----------------------------------------------------------------------------- the table
-def scorecard_table(results_dir: Path, bleu: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+def scorecard_table(
+    results_dirs: Path | Sequence[Path], bleu: dict[str, Any] | None = None
+) -> list[dict[str, Any]]:
     """One row per (listener, guide): seed-mean GP, SR and questions with CIs, GP minus the same
-    listener with no questions (paired over the games), and the guide's BLEU."""
+    listener with no questions (paired over the games), and the guide's BLEU. Several tournament
+    folders (say, one per batch of guide seeds, on the same games) are read as one."""
     from agents.dagger.evaluate import _group_means, _rows
     from gameplay.tournament.stats import bootstrap_ci, paired_bootstrap
 
-    rows = _rows(results_dir)
+    dirs = [results_dirs] if isinstance(results_dirs, (str, Path)) else list(results_dirs)
+    rows: dict[str, dict] = {}
+    for d in dirs:
+        for lineup, by_game in _rows(Path(d)).items():
+            rows.setdefault(lineup, by_game)  # a reference played in two folders: the first one
     groups: dict[tuple[str, str], list[str]] = {}
     for lu in sorted(rows):
         listener, _, guide = lu.partition("@")
@@ -293,6 +309,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             help="the navigator's test houses, or its validation houses (to choose variants)",
         )
         if name == "spec":
+            s.add_argument("--limit", type=int, default=0, help="only the first N of those houses (sorted)")
+            s.add_argument(
+                "--first-seed", type=int, default=0, help="the number of a guide's first seed here"
+            )
             s.add_argument(
                 "--navigator",
                 action="append",
@@ -301,14 +321,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                 help="a game-play navigator run (repeat per seed)",
             )
     t = sub.add_parser("table")
-    t.add_argument("dir")
+    t.add_argument("dir", nargs="+", help="tournament folders of the scorecard (read as one)")
     t.add_argument("--bleu", default="")
     t.add_argument("--json", default="")
     t.add_argument("--plot", default="")
     args = p.parse_args(argv)
     if args.cmd == "spec":
         spec = write_spec(
-            parse_guides(args.guide), args.navigator, Path(args.data), Path(args.out), args.houses
+            parse_guides(args.guide),
+            args.navigator,
+            Path(args.data),
+            Path(args.out),
+            args.houses,
+            args.limit,
+            args.first_seed,
         )
         print(f"wrote {args.out}: {len(spec['lineups'])} lineups")
         return 0
@@ -319,7 +345,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{name}: BLEU NDH {scores[name]['bleu_ndh']}, R2R {scores[name]['bleu_r2r']}")
         return 0
     bleu = json.loads(Path(args.bleu).read_text()) if args.bleu else None
-    table = scorecard_table(Path(args.dir), bleu)
+    table = scorecard_table([Path(d) for d in args.dir], bleu)
     if args.json:
         Path(args.json).write_text(json.dumps(table, indent=2) + "\n")
     if args.plot:

@@ -276,7 +276,9 @@ def test_step_context_conditions_the_decoder_on_the_route():
         dropout=0.0,
     )
     m = Seq2SeqModel(cfg)
-    assert m.context_proj is not None and float(m.context_proj.weight.detach().abs().sum()) == 0.0  # starts neutral
+    assert (
+        m.context_proj is not None and float(m.context_proj.weight.detach().abs().sum()) == 0.0
+    )  # starts neutral
     with torch.no_grad():
         m.context_proj.weight.normal_()
     m.eval()

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -359,8 +360,6 @@ def instruction_prefix(text: str, share: float) -> str:
     text = " ".join(str(text).split())
     if share >= 1.0:
         return text
-    import re
-
     sentences = [x for x in re.split(r"(?<=[.!?])\s+", text) if x]
     total = sum(len(x.split()) for x in sentences)
     kept, n = [], 0

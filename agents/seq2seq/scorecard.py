@@ -236,12 +236,10 @@ def scorecard_table(
     return table
 
 
-def _fmt(iv: dict[str, Any], prefix: str = "") -> str:
-    return f"{iv[prefix + 'mean']:.2f} [{iv[prefix + 'lo']:.2f}, {iv[prefix + 'hi']:.2f}]"
-
-
 def markdown(table: list[dict[str, Any]]) -> str:
     """The scorecard as a markdown table."""
+    from agents.dagger.evaluate import _fmt
+
     lines = [
         "| listener | guide | seeds | GP (m) | SR | questions | GP - no questions | BLEU NDH | BLEU R2R |",
         "|---|---|---|---|---|---|---|---|---|",

@@ -373,10 +373,15 @@ def _model(cfg: TrainConfig, out: Path, texts: list[str], log: Any) -> tuple[Seq
     return model, state
 
 
+def _pretrain_examples(parts: dict[str, list[Example]]) -> list[Example]:
+    """The pre-training examples: the scripted dialogs and (guide) the R2R instructions."""
+    return parts["scripted_train"] + parts.get("r2r_train", [])
+
+
 def _phases(cfg: TrainConfig, parts: dict[str, list[Example]]) -> list[_Phase]:
     """Pre-training on scripted dialogs and R2R instructions, then fine-tuning on the human pairs (with
     pre-training examples mixed in)."""
-    scripted = parts["scripted_train"] + parts.get("r2r_train", [])
+    scripted = _pretrain_examples(parts)
     human = parts["human_train"]
     pre_val = parts["scripted_val"] + parts.get("r2r_val", [])
     phases = [_Phase("pretrain", scripted, pre_val, cfg.pretrain_steps, cfg.lr, [], 0.0)]
@@ -480,7 +485,7 @@ def train(cfg: TrainConfig, out: Path, data_dir: Path | None = None, progress: b
         "split_rule": f"split_by_house(test_fraction={cfg.test_fraction}, seed={cfg.split_seed}), then "
         f"val_fraction={cfg.val_fraction} of all houses with seed {cfg.split_seed + 1}",
     }
-    scripted, human = parts["scripted_train"] + parts.get("r2r_train", []), parts["human_train"]
+    scripted, human = _pretrain_examples(parts), parts["human_train"]
     if not scripted and not human:
         raise ScenarioError("no training examples: check scripted_games and the human files")
     model, state = _model(cfg, out, [e.target for e in scripted + human], log)

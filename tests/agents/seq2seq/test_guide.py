@@ -15,6 +15,9 @@ from agents.seq2seq.data import instruction_prefix  # noqa: E402
 from agents.seq2seq.listener import follower_score, path_moves  # noqa: E402
 from scenarios.errors import ScenarioError  # noqa: E402
 
+#: The sizes of the tiny models these tests build (as tests/agents/seq2seq/test_seq2seq.py).
+TINY = dict(d_model=32, encoder_layers=1, decoder_layers=1, attention_heads=2, ffn_dim=64)
+
 
 def _path(turns_deg, goal_at=None, here_in_goal=False):
     steps = [
@@ -108,16 +111,7 @@ def guide_dir(tmp_path_factory):
         pytest.skip("the MiniLM tokenizer package is not installed")
     guide_ex, _ = scripted_examples(load_game_set("procedural:2:5"), 6, seed=0)
     torch.manual_seed(0)
-    cfg = Seq2SeqConfig(
-        role="guide",
-        d_model=32,
-        encoder_layers=1,
-        decoder_layers=1,
-        attention_heads=2,
-        ffn_dim=64,
-        max_source_len=96,
-        max_target_len=16,
-    )
+    cfg = Seq2SeqConfig(role="guide", **TINY, max_source_len=96, max_target_len=16)
     m = Seq2SeqModel(cfg)
     m.set_output_vocab([e.target for e in guide_ex])
     out = tmp_path_factory.mktemp("guide") / "g"
@@ -176,16 +170,8 @@ def test_guide_listener_trainer_runs_resumes_and_loads(tmp_path):
 
     if minilm_path() is None:
         pytest.skip("the MiniLM tokenizer package is not installed")
-    tiny = dict(
-        d_model=32,
-        encoder_layers=1,
-        decoder_layers=1,
-        attention_heads=2,
-        ffn_dim=64,
-        max_source_len=96,
-        max_target_len=12,
-    )
-    sets = [f"{k}={v}" for k, v in tiny.items()] + [
+    sizes = dict(TINY, max_source_len=96, max_target_len=12)
+    sets = [f"{k}={v}" for k, v in sizes.items()] + [
         "scripted_games=procedural:1:3",
         "scripted_episodes=6",
         "scripted_val_games=procedural:1:4",
@@ -238,11 +224,7 @@ def test_encoder_states_cannot_collapse_to_a_constant():
     if minilm_path() is None:
         pytest.skip("the MiniLM tokenizer package is not installed")
     torch.manual_seed(0)
-    m = Seq2SeqModel(
-        Seq2SeqConfig(
-            role="guide", d_model=32, encoder_layers=1, decoder_layers=1, attention_heads=2, ffn_dim=64
-        )
-    )
+    m = Seq2SeqModel(Seq2SeqConfig(role="guide", **TINY))
     with torch.no_grad():
         for p in m.bart.get_encoder().layers[-1].fc2.parameters():
             p.zero_()
@@ -266,15 +248,7 @@ def test_step_context_conditions_the_decoder_on_the_route():
     if minilm_path() is None:
         pytest.skip("the MiniLM tokenizer package is not installed")
     torch.manual_seed(0)
-    cfg = Seq2SeqConfig(
-        role="guide",
-        d_model=32,
-        encoder_layers=1,
-        decoder_layers=1,
-        attention_heads=2,
-        ffn_dim=64,
-        dropout=0.0,
-    )
+    cfg = Seq2SeqConfig(role="guide", **TINY, dropout=0.0)
     m = Seq2SeqModel(cfg)
     assert (
         m.context_proj is not None and float(m.context_proj.weight.detach().abs().sum()) == 0.0
@@ -295,17 +269,7 @@ def test_step_context_conditions_the_decoder_on_the_route():
     assert m.generate(src, feats_a, max_new_tokens=3) and m.generate(
         src, feats_a, method="beam", max_new_tokens=3
     )
-    plain = Seq2SeqModel(
-        Seq2SeqConfig(
-            role="guide",
-            d_model=32,
-            encoder_layers=1,
-            decoder_layers=1,
-            attention_heads=2,
-            ffn_dim=64,
-            step_context=False,
-        )
-    )
+    plain = Seq2SeqModel(Seq2SeqConfig(role="guide", **TINY, step_context=False))
     assert plain.context_proj is None
 
 

@@ -21,6 +21,6 @@ batch_size: 32
 beta_rounds: 30
 val_every: 20
 threads: 1
-bf16: true
+bf16: auto
 lr: 0.0007
 time_limit_min: 8

@@ -30,5 +30,6 @@ lr: 0.0007
 lr_final: 0.1
 val_every: 20
 threads: 1
-bf16: true
+bf16: auto
+tuned_round_s: 12
 time_limit_min: 19

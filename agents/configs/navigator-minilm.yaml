@@ -24,4 +24,4 @@ encoder_lr: 0.00005
 weight_decay: 0.05
 val_every: 100
 train_max_steps: 40
-bf16: true
+bf16: auto

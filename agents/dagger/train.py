@@ -41,6 +41,7 @@ from agents.dagger.batch import piece_batch
 from agents.dagger.collect import DaggerNavigator, Replay
 from agents.dagger.houses import HouseSplit, cvdn_spec, house_split
 from agents.dagger.mix import mixed
+from agents.precision import RateWatch, autocast, log_precision, parse_bf16
 from agents.visitron.model import VisitronConfig, VisitronNavigator, build_model
 from agents.visitron.train import _save
 from scenarios.errors import ScenarioError
@@ -120,14 +121,17 @@ adapts the navigator to that guide)"
     "seed of the model init, the games drawn and the moves"
     threads: int = 1
     "torch CPU threads"
-    bf16: bool = False
-    "bf16 autocast on CPU for the training steps"
+    bf16: str = "auto"
+    "bf16 autocast of the training steps: auto (only where the CPU computes bf16 natively), true or false"
+    tuned_round_s: float = 0.0
+    "seconds a round took where this config was tuned: a time-limited run warns when its rounds take \
+over twice that (0 = no check)"
     time_limit_min: float = 0.0
     "stop (validate, save) after this many minutes (0 = no limit)"
 
 
 #: Fields a resumed run may change (how long and how it runs).
-_RESUMABLE = {"rounds", "time_limit_min", "val_every", "threads"}
+_RESUMABLE = {"rounds", "time_limit_min", "val_every", "threads", "bf16", "tuned_round_s"}
 
 
 def lr_at(progress: float, cfg: DaggerConfig) -> float:
@@ -197,6 +201,7 @@ def play_gp(runner: Any, n_games: int, seeds: int) -> dict[str, float]:
 # ----------------------------------------------------------------------------- steps of a run
 def _check(cfg: DaggerConfig) -> None:
     """Refuse settings this trainer cannot honour, naming the field."""
+    parse_bf16(cfg.bf16)
     if cfg.visited_channel:
         raise ScenarioError(
             "config: visited_channel is not supported by game-play imitation (its flags span answers)"
@@ -315,7 +320,7 @@ def _collect(runners: list[Any], games: Games, dagger: DaggerNavigator, cfg: Dag
 
 
 def _update(
-    model: VisitronNavigator, opt: Any, replay: Replay, tok: Any, cfg: DaggerConfig, rnd: int
+    model: VisitronNavigator, opt: Any, replay: Replay, tok: Any, cfg: DaggerConfig, rnd: int, bf16: bool
 ) -> float:
     """``updates_per_round`` optimizer steps on games drawn from the replay; the mean loss."""
     rng = np.random.default_rng([cfg.seed, rnd, 29])
@@ -325,7 +330,7 @@ def _update(
         batch, targets = piece_batch(
             replay.sample(rng, cfg.batch_size), tok, model.config, cfg.train_max_steps
         )
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+        with autocast(bf16):
             loss = model(batch, targets)["loss"]
         opt.zero_grad(set_to_none=True)
         loss.float().backward()
@@ -349,6 +354,7 @@ class _Run:
     replay: Replay
     t_start: float
     before_s: float = 0.0  # seconds spent before a resume
+    precision: str = "fp32"  # of the training steps (the resolved ``cfg.bf16``)
     timing: dict = dataclasses.field(default_factory=lambda: {"collect": 0.0, "train": 0.0})
 
     def progress(self, rnd: int) -> float:
@@ -411,6 +417,7 @@ class _Run:
             "last": str(self.out / "last"),
             "rollout_share": round(self.rollout_share, 3),
             "seconds": round(self.spent(), 1),
+            "precision": self.precision,
             "first_losses": tr["losses"][:5],
             "last_losses": tr["losses"][-5:],
         }
@@ -445,6 +452,9 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     if not quiet:
         sizes = ", ".join(f"{gs.spec.split(':')[0]} {len(gs)} games" for gs in games.train)
         print(f"dagger: training games {sizes}; validation {len(games.val)} games", file=sys.stderr)
+    bf16 = log_precision(cfg.bf16, "dagger", quiet)
+    run.precision = "bf16" if bf16 else "fp32"
+    watch = RateWatch("dagger", cfg.tuned_round_s, cfg.time_limit_min, cfg.rounds)
     first = run.trainer["round"]
     bar = tqdm(
         range(first, cfg.rounds),
@@ -460,9 +470,11 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
         t1 = time.time()
         for group in run.opt.param_groups:
             group["lr"] = lr_at(run.progress(rnd), cfg)
-        loss = _update(run.model, run.opt, run.replay, run.tok, cfg, rnd)  # 3. train
+        loss = _update(run.model, run.opt, run.replay, run.tok, cfg, rnd, bf16)  # 3. train
         run.timing["collect"] += t1 - t0
         run.timing["train"] += time.time() - t1
+        if not quiet:
+            watch.tick(time.time() - t0)
         run.trainer["losses"].append(round(loss, 4))
         run.trainer["round"] = rnd + 1
         bar.set_postfix(loss=f"{loss:.3f}", beta=f"{dagger.beta:.2f}", rollout=f"{run.rollout_share:.0%}")

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from agents.checkpoints import resolve_checkpoint
+from agents.precision import resolve_bf16
 from agents.scripted.common import ActionSpaceError
 from agents.visitron.features import (
     StepBatch,
@@ -73,7 +74,7 @@ class VisitronNavigatorPolicy:
             (:func:`agents.checkpoints.resolve_checkpoint`); ignored when ``model`` is given.
         sample: sample actions from the policy (seeded per slot) instead of the argmax.
         seed_offset: shifts the per-episode random streams (sampling only).
-        bf16: run under bf16 autocast on CPU.
+        bf16: run under bf16 autocast on CPU: true, false or auto (where the CPU computes bf16 natively).
         reencode_every_step: run the encoder at every step (the naive baseline of the benchmark).
         model, tokenizer: an in-memory model (training-time validation).
     """
@@ -106,7 +107,7 @@ class VisitronNavigatorPolicy:
         self.action_space = self.cfg.action_space
         self.sample = _as_bool(sample)
         self.seed_offset = int(seed_offset)
-        self.bf16 = _as_bool(bf16)
+        self.bf16 = resolve_bf16(bf16, "visitron navigator: bf16")[0]
         self.reencode = _as_bool(reencode_every_step)
         self._slots: dict[int, _Slot] = {}
 

@@ -17,7 +17,6 @@ the validation houses; the checkpoint with the best GP is kept in ``OUT/best``, 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import math
@@ -42,6 +41,7 @@ from agents.config import (
     load_config,
     lr_at,
 )
+from agents.precision import RateWatch, autocast, log_precision, parse_bf16
 from agents.visitron.data import (
     SUPERVISION,
     EnvDrop,
@@ -121,8 +121,11 @@ class NavigatorTrainConfig(VisitronConfig):
     "iterations between validations (and checkpoints)"
     path_type: str = "planner_path"
     "reference path of the validation metrics"
-    bf16: bool = False
-    "bf16 autocast on CPU for training"
+    bf16: str = "auto"
+    "bf16 autocast for training: auto (only where the CPU computes bf16 natively), true or false"
+    tuned_step_s: float = 0.0
+    "seconds an iteration took where this config was tuned: a time-limited run warns when its \
+iterations take over twice that (0 = no check)"
     threads: int = 0
     "torch threads (0 = torch's default)"
     seed: int = 0
@@ -140,7 +143,16 @@ class NavigatorTrainConfig(VisitronConfig):
 #: Fields a resumed run may change: how long and how it runs, and the feedback from then on (a teacher
 #: run resumed with ``feedback=sample`` and ``student_after`` at its last iteration is the curriculum
 #: that config would have run from the start).
-_RESUMABLE = {"iters", "time_limit_min", "val_every", "threads", "feedback", "student_after"}
+_RESUMABLE = {
+    "iters",
+    "time_limit_min",
+    "val_every",
+    "threads",
+    "feedback",
+    "student_after",
+    "bf16",
+    "tuned_step_s",
+}
 
 
 def split_ndh(path: Path, test_fraction: float, val_fraction: float, seed: int, out: Path | None = None):
@@ -284,6 +296,7 @@ class _Run:
     extra: dict
     t_start: float
     quiet: bool
+    bf16: bool = False  # the resolved ``cfg.bf16``
 
 
 def _check(cfg: NavigatorTrainConfig) -> None:
@@ -291,6 +304,7 @@ def _check(cfg: NavigatorTrainConfig) -> None:
     if cfg.supervision not in SUPERVISION:
         raise ScenarioError(f"supervision must be one of {SUPERVISION}, not {cfg.supervision!r}")
     check_lr_schedule(cfg.lr_schedule)
+    parse_bf16(cfg.bf16)
     if cfg.ndh_goal not in ("segment", "goal"):
         raise ScenarioError(f"ndh_goal must be segment or goal, not {cfg.ndh_goal!r}")
     if cfg.feedback not in ("teacher", "sample", "argmax"):
@@ -438,8 +452,7 @@ def _step(run: _Run, it: int, base_lrs: list[float]) -> float:
         g["lr"] = lr_at(it, cfg.iters, 0, base, cfg.lr_schedule)
     exs, rng = run.data.sources.batch(it, cfg.batch_size)
     feedback = cfg.feedback if it >= cfg.student_after else "teacher"
-    ctx = torch.autocast("cpu", dtype=torch.bfloat16) if cfg.bf16 else contextlib.nullcontext()
-    with ctx:
+    with autocast(run.bf16):
         if feedback == "teacher":
             batch, targets = teacher_batch(
                 exs,
@@ -485,8 +498,12 @@ def _loop(run: _Run) -> int:
     )
     ema, done_it = None, trainer["iter"]
     base_lrs = [cfg.encoder_lr or cfg.lr, cfg.lr]  # (encoder, rest), as the param groups
+    watch = RateWatch("train", cfg.tuned_step_s, cfg.time_limit_min, cfg.iters, after=20)
     for it in bar:
+        t0 = time.time()
         lv = _step(run, it, base_lrs)
+        if not run.quiet:
+            watch.tick(time.time() - t0)
         ema = lv if ema is None else 0.95 * ema + 0.05 * lv
         bar.set_postfix(loss=f"{ema:.3f}")
         done_it = it + 1
@@ -516,7 +533,8 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
     tokenizer = load_tokenizer()
     model, opt, trainer = _model_and_optimizer(cfg, data, tokenizer, out / "last", resume)
     extra = {"features_tsv": cfg.features_tsv, "train_config": config_to_dict(cfg)}
-    run = _Run(cfg, data_dir, out, data, model, tokenizer, opt, trainer, extra, t_start, quiet)
+    bf16 = log_precision(cfg.bf16, "navigator training", quiet)
+    run = _Run(cfg, data_dir, out, data, model, tokenizer, opt, trainer, extra, t_start, quiet, bf16)
     counts = {k: len(v) for k, v in data.pools.items()}
     if not quiet:
         print(

@@ -184,13 +184,17 @@ def _small_config(path: Path, rounds: int) -> Path:
     return path
 
 
-def test_train_command_lowers_loss_saves_and_resumes(tmp_path):
+def test_train_command_lowers_loss_saves_and_resumes(tmp_path, capsys):
+    from agents.precision import resolve_bf16
     from gameplay.cli import main
 
     cfg = _small_config(tmp_path / "c.yaml", rounds=6)
     out = tmp_path / "run"
     assert main(["train", "dagger", "--config", str(cfg), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    use, why = resolve_bf16("auto")  # the default: bf16 only where the CPU computes it natively
+    assert f"dagger: {why}" in capsys.readouterr().err
+    assert summary["precision"] == ("bf16" if use else "fp32")
     first, last = summary["first_losses"], summary["last_losses"]
     assert np.mean(last[-2:]) < np.mean(first[:2])
     rows = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
@@ -283,6 +287,7 @@ def test_seed_table_averages_seeds_per_episode_and_pairs_with_the_follower(tmp_p
         ("val_guide=nosuchguide", "nosuchguide"),
         ("visited_channel=true", "visited_channel"),
         ("batch_size=0", "batch_size"),
+        ("bf16=fast", "bf16"),
     ],
 )
 def test_train_command_bad_input_is_one_line_with_status_2(tmp_path, capsys, override, culprit):

@@ -6,9 +6,11 @@ and game-play imitation (DAgger) collection moves/s and training samples/s."""
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
@@ -60,6 +62,17 @@ def _padded(batch: dict, n: int) -> dict:
     return {**batch, "encoder": enc}
 
 
+def _navigator_recipe(run_dir: str) -> dict:
+    """The shipped navigator recipe's run (``navigator-gameplay-tiny.yaml``, trained beforehand into
+    ``run_dir``): minutes to 90% of the follower's validation GP, rounds done, precision."""
+    path = Path(run_dir) / "summary.json"
+    if not path.is_file():
+        return {}
+    s = json.loads(path.read_text())
+    keys = ("minutes_to_90pct_follower", "rounds", "precision", "best_val_gp", "follower_val_gp")
+    return {f"navigator_recipe_{k}": s.get(k) for k in keys}
+
+
 def run() -> dict:
     import torch
 
@@ -79,7 +92,11 @@ def run() -> dict:
     tok = load_tokenizer()
     examples, scenes = procedural_examples(4, 11, "mixed")
     sim = Simulator(scenes)
+    from agents.precision import resolve_bf16
+
     out: dict = {"threads": torch.get_num_threads(), "load_avg_1min": round(os.getloadavg()[0], 2)}
+    out["bf16_auto"] = resolve_bf16("auto")[1]  # what ``bf16: auto`` picks on this machine, and why
+    out.update(_navigator_recipe(os.environ.get("BENCH_NAVIGATOR_RUN", "runs/nav-gameplay")))
     for name, sizes, bs, iters, naive_bs in (("tiny", TINY, 32, 4, 16), ("minilm", MINILM, 32, 2, 4)):
         model = build_model(VisitronConfig(**sizes), tok)
         batch, targets = teacher_batch(examples[:bs], sim, tok, model.config, max_steps=20)

@@ -198,6 +198,15 @@ def play_gp(runner: Any, n_games: int, seeds: int) -> dict[str, float]:
     return {k: float(np.mean([r.metrics[k] for r in recs])) for k in keys}
 
 
+def minutes_to_share(history: list[dict], share: float) -> float | None:
+    """Minutes of training until the validation GP first reached ``share`` of the follower's
+    (``val_gp >= share * val_follower_gp``, the validation rows of ``log.jsonl``); None if never."""
+    for row in history:
+        if "val_follower_gp" in row and row["val_gp"] >= share * row["val_follower_gp"]:
+            return round(row["elapsed_s"] / 60, 1)
+    return None
+
+
 # ----------------------------------------------------------------------------- steps of a run
 def _check(cfg: DaggerConfig) -> None:
     """Refuse settings this trainer cannot honour, naming the field."""
@@ -277,20 +286,34 @@ def _policies(
     }
 
 
-def _validator(cfg: DaggerConfig, games: Games, model: VisitronNavigator, tok: Any):
-    """A function of no arguments: the argmax navigator's metrics on the validation games
-    (regular mode, a question every 4 moves, template questioner, the ``val_guide`` guide)."""
-    from agents.visitron.policy import VisitronNavigatorPolicy
+def _val_runner(cfg: DaggerConfig, games: Games, navigator: Any) -> Any:
+    """A runner of the validation games with ``navigator`` (regular mode, a question every 4 moves,
+    template questioner, the ``val_guide`` guide)."""
     from gameplay.policy import resolve
 
-    nav = VisitronNavigatorPolicy(model=model, tokenizer=tok)
     lineup = {
-        "navigator": nav,
+        "navigator": navigator,
         "questioner": resolve("questioner", "template"),
         "guide": resolve("guide", cfg.val_guide),
     }
     rules = {"mode": "regular", "ask_every": 4, "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
-    runner = _runner(games.val, lineup, min(cfg.batch_envs, len(games.val) * cfg.val_seeds), **rules)
+    return _runner(games.val, lineup, min(cfg.batch_envs, len(games.val) * cfg.val_seeds), **rules)
+
+
+def follower_val_gp(cfg: DaggerConfig, games: Games) -> float:
+    """The scripted follower's GP on the validation games, as :func:`_validator` plays them: the
+    reference the run's ``minutes_to_90pct_follower`` is measured against."""
+    from gameplay.policy import resolve
+
+    runner = _val_runner(cfg, games, resolve("navigator", "follower"))
+    return play_gp(runner, len(games.val), cfg.val_seeds)["gp"]
+
+
+def _validator(cfg: DaggerConfig, games: Games, model: VisitronNavigator, tok: Any):
+    """A function of no arguments: the argmax navigator's metrics on the validation games."""
+    from agents.visitron.policy import VisitronNavigatorPolicy
+
+    runner = _val_runner(cfg, games, VisitronNavigatorPolicy(model=model, tokenizer=tok))
 
     def validate() -> dict[str, float]:
         model.eval()
@@ -389,6 +412,7 @@ class _Run:
             "rollout_share": round(self.rollout_share, 3),
             "elapsed_s": round(self.spent(), 1),
             **{f"val_{k}": round(v, 4) for k, v in val.items()},
+            "val_follower_gp": round(tr["follower_gp"], 4),
         }
         tr["history"].append(row)
         with (self.out / "log.jsonl").open("a") as f:
@@ -418,6 +442,8 @@ class _Run:
             "rollout_share": round(self.rollout_share, 3),
             "seconds": round(self.spent(), 1),
             "precision": self.precision,
+            "follower_val_gp": round(tr["follower_gp"], 4),
+            "minutes_to_90pct_follower": minutes_to_share(tr["history"], 0.9),
             "first_losses": tr["losses"][:5],
             "last_losses": tr["losses"][-5:],
         }
@@ -449,6 +475,8 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     rules = {"mode": "general", "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
     runners = [_runner(gs, lineup, cfg.batch_envs, **rules) for gs in games.train]
     validate = _validator(cfg, games, run.model, run.tok)
+    if "follower_gp" not in run.trainer:
+        run.trainer["follower_gp"] = follower_val_gp(cfg, games)
     if not quiet:
         sizes = ", ".join(f"{gs.spec.split(':')[0]} {len(gs)} games" for gs in games.train)
         print(f"dagger: training games {sizes}; validation {len(games.val)} games", file=sys.stderr)

@@ -195,6 +195,7 @@ def test_train_command_lowers_loss_saves_and_resumes(tmp_path, capsys):
     use, why = resolve_bf16("auto")  # the default: bf16 only where the CPU computes it natively
     assert f"dagger: {why}" in capsys.readouterr().err
     assert summary["precision"] == ("bf16" if use else "fp32")
+    assert summary["follower_val_gp"] > 0 and "minutes_to_90pct_follower" in summary
     first, last = summary["first_losses"], summary["last_losses"]
     assert np.mean(last[-2:]) < np.mean(first[:2])
     rows = [json.loads(x) for x in (out / "log.jsonl").read_text().splitlines()]
@@ -229,6 +230,19 @@ def test_val_guide_is_the_guide_of_the_validation_games(tmp_path):
     assert logged["template"]["loss"] == logged["random-answer"]["loss"]  # the same training
     val = [{k: v for k, v in r.items() if k.startswith("val")} for r in logged.values()]
     assert val[0] and val[0] != val[1]
+
+
+def test_minutes_to_share_reads_the_first_validation_row_at_the_share():
+    from agents.dagger.train import minutes_to_share
+
+    rows = [
+        {"val_gp": 5.0, "val_follower_gp": 20.0, "elapsed_s": 60.0},
+        {"val_gp": 18.0, "val_follower_gp": 20.0, "elapsed_s": 300.0},
+        {"val_gp": 19.0, "val_follower_gp": 20.0, "elapsed_s": 600.0},
+    ]
+    assert minutes_to_share(rows, 0.9) == 5.0
+    assert minutes_to_share(rows, 0.99) is None
+    assert minutes_to_share([{"val_gp": 9.0, "elapsed_s": 1.0}], 0.1) is None  # rows of older runs
 
 
 def test_lr_decays_linearly_with_the_run_progress():

@@ -65,6 +65,11 @@ class AskerSearchConfig:
     "game set for the closing comparison with uncertainty:init_threshold; empty = the CVDN games of its validation houses"
     question_cost: float = 2.5
     "metres of GP one question costs in the objective (mean GP - cost x mean questions)"
+    target_questions: float = 0.0
+    "questions an episode the saved head's default threshold is calibrated to on the search games, \
+whatever the navigator (0 = keep the searched threshold): a cost in metres suits one navigator, a rate holds"
+    calibration_games: int = 150
+    "games (drawn from the search games) the threshold calibration plays every grid point on"
     iterations: int = 14
     "CEM iterations"
     population: int = 12
@@ -250,6 +255,13 @@ def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = Fals
         (out / STATE_FILE).write_text(json.dumps(state | {"key": _key(cfg, fingerprint)}, indent=2) + "\n")
         if not quiet:
             print(f"asker-search {json.dumps(state['history'][-1])}", file=sys.stderr)
+    searched_t = float(state["mean"][-1])
+    calibration = {}
+    if cfg.target_questions > 0:
+        calibration = calibrate_threshold(state, cfg, navigator, games)
+        state = {**state, "mean": [*state["mean"][:-1], calibration["threshold"]]}
+        if not quiet:
+            print(f"asker-search calibration {json.dumps(calibration)}", file=sys.stderr)
     validation = _validate(state, cfg, navigator, val_games) if val_games is not None else {}
     weights = dict(zip(SCORE_FEATURES, [1.0, *state["mean"][:-1]]))
     info = {
@@ -261,6 +273,8 @@ def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = Fals
         "objective": "search",
         "score_weights": weights,
         "score_threshold": state["mean"][-1],
+        "searched_threshold": searched_t,
+        "calibration": calibration,
         "scale": cfg.scale,
         "train_config": config_to_dict(cfg),
         "games": games.spec,
@@ -273,6 +287,8 @@ def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = Fals
         "navigator": str(nav_dir),
         "score_weights": weights,
         "score_threshold": round(float(state["mean"][-1]), 4),
+        "searched_threshold": round(searched_t, 4),
+        "calibration": calibration,
         "last": state["history"][-1] if state["history"] else None,
         "validation": validation,
         "seconds": round(time.time() - t0, 1),
@@ -281,11 +297,56 @@ def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = Fals
     return summary
 
 
+#: offsets from the searched threshold T that the calibration plays (nats of the score)
+CALIBRATION_GRID = np.linspace(-3.0, 3.0, 13)
+
+
+def threshold_for_rate(thresholds: Sequence[float], questions: Sequence[float], target: float) -> float:
+    """The threshold at which ``target`` questions an episode are asked, by linear interpolation of
+    the measured (threshold, questions) points (questions fall as the threshold rises); the nearest
+    end of the grid when the target lies outside what was measured."""
+    t, q = np.asarray(thresholds, dtype=float), np.asarray(questions, dtype=float)
+    order = np.argsort(t)
+    t, q = t[order], np.minimum.accumulate(q[order])  # monotone: a higher threshold never asks more
+    if target >= q[0]:
+        return float(t[0])
+    if target <= q[-1]:
+        return float(t[-1])
+    j = int(np.nonzero(q <= target)[0][0])  # first point at or below the target
+    t0, t1, q0, q1 = t[j - 1], t[j], q[j - 1], q[j]
+    return float(t0 + (t1 - t0) * (q0 - target) / max(q0 - q1, 1e-12))
+
+
+def calibrate_threshold(
+    state: Mapping[str, Any], cfg: AskerSearchConfig, navigator: Any, games: Any
+) -> dict[str, Any]:
+    """The searched weights with T moved over :data:`CALIBRATION_GRID`, played on the same
+    ``calibration_games`` search games; the threshold giving ``target_questions`` questions an episode."""
+    rng = np.random.default_rng([cfg.seed, 5101])
+    n_g = min(cfg.calibration_games, len(games))
+    ids = rng.choice(len(games), size=n_g, replace=False)
+    t = float(state["mean"][-1]) + CALIBRATION_GRID
+    w = np.tile(np.array(state["mean"][:-1]), (len(t), 1))
+    gp, q = play_population(navigator, games, ids, rng.integers(1 << 30, size=n_g), w, t, cfg)
+    chosen = threshold_for_rate(t, q.mean(axis=1), cfg.target_questions)
+    return {
+        "target_questions": cfg.target_questions,
+        "threshold": round(chosen, 4),
+        "games": int(n_g),
+        "grid": [
+            {"threshold": round(float(a), 4), "questions": round(float(b), 3), "gp": round(float(c), 3)}
+            for a, b, c in zip(t, q.mean(axis=1), gp.mean(axis=1))
+        ],
+    }
+
+
 def _key(cfg: AskerSearchConfig, fingerprint: str) -> dict[str, Any]:
     """What a saved search state must match to be resumed (all but the iteration count and threads)."""
     d = config_to_dict(cfg)
     return {"navigator_fingerprint": fingerprint} | {
-        k: v for k, v in d.items() if k not in ("iterations", "threads", "navigator")
+        k: v
+        for k, v in d.items()
+        if k not in ("iterations", "threads", "navigator", "target_questions", "calibration_games")
     }
 
 

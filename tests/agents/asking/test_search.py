@@ -136,3 +136,42 @@ def test_the_shipped_config_is_the_default_search():
 
     shipped = Path(__file__).resolve().parents[3] / "agents" / "configs" / "asker-search-tiny.yaml"
     assert load_config(AskerSearchConfig, shipped) == AskerSearchConfig()
+
+
+def test_threshold_for_rate_interpolates_the_falling_curve():
+    from agents.asking.search import threshold_for_rate
+
+    t, q = [0.0, 1.0, 2.0, 3.0], [8.0, 6.0, 2.0, 0.0]
+    assert threshold_for_rate(t, q, 4.0) == pytest.approx(1.5)
+    assert threshold_for_rate(t, q, 6.0) == pytest.approx(1.0)
+    assert threshold_for_rate(t, q, 9.0) == 0.0 and threshold_for_rate(t, q, -1.0) == 3.0  # the grid's ends
+    # a noisy rise is flattened: a higher threshold never asks more
+    assert threshold_for_rate([0.0, 1.0, 2.0], [5.0, 5.5, 1.0], 3.0) == pytest.approx(1.5)
+
+
+def test_the_saved_threshold_is_calibrated_to_the_target_rate(tmp_path, nav_dir, games, data_dir):
+    from agents.asking.policies import LearnedAsk
+    from agents.asking.search import threshold_for_rate
+
+    out = tmp_path / "calibrated"
+    summary = search(_cfg(nav_dir, target_questions=1.0, calibration_games=3), data_dir, out, quiet=True)
+    _, info = load_asker(out)
+    cal, grid = info["calibration"], info["calibration"]["grid"]
+    assert cal["threshold"] == pytest.approx(info["score_threshold"], abs=1e-4)
+    assert summary["searched_threshold"] == pytest.approx(info["searched_threshold"], abs=1e-4)
+    qs = [p["questions"] for p in grid]
+    assert qs[0] > 1.0 > qs[-1]  # the grid brackets the target here
+    assert cal["threshold"] == pytest.approx(
+        threshold_for_rate([p["threshold"] for p in grid], qs, 1.0), abs=1e-4
+    )
+    # learned:DIR (its default threshold) replays the calibration episodes between the grid points
+    # around the calibrated threshold
+    rng = np.random.default_rng([0, 5101])
+    ids = rng.choice(len(games), size=3, replace=False)
+    episodes = [(int(g), int(s)) for g, s in zip(ids, rng.integers(1 << 30, size=3))]
+    _, q = _play(nav_dir, games, LearnedAsk(str(out)), episodes)
+    lo = max(p["threshold"] for p in grid if p["threshold"] <= cal["threshold"])
+    hi = min(p["threshold"] for p in grid if p["threshold"] >= cal["threshold"])
+    q_lo = next(p["questions"] for p in grid if p["threshold"] == lo)
+    q_hi = next(p["questions"] for p in grid if p["threshold"] == hi)
+    assert q_hi - 1e-3 <= q.mean() <= q_lo + 1e-3  # the grid is rounded to 3 decimals

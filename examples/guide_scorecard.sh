@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The guide scorecard of the README (section "The guide"): train 3 guide seeds and a game-play navigator
+# The guide scorecard of docs/guide.md: train 3 guide seeds and a game-play navigator
 # first (commands there), then run this from the repository root. Tournaments resume when rerun.
 #   bash examples/guide_scorecard.sh [DATA]
 set -euo pipefail

@@ -3,7 +3,7 @@
 # the head): from a sampled state, play on with and without a question now (same seed, then never ask
 # again); label 1 when the question gains > 0.5 m of GP. The head also reads the dialog clock (steps
 # since the last exchange, questions so far, steps taken). Chosen on the validation houses over the
-# teacher-rule labels and the mix (agents/RESULTS-dagger.md). Teacher rules stay switchable here
+# teacher-rule labels and the mix (docs/asking.md). Teacher rules stay switchable here
 # (oracle_weight > 0 with rule_*); the rule labels of the validation houses are always measured.
 # About 5 minutes on one core.
 # The shipped asking head is now asker-search-tiny.yaml (policy search, no labels), chosen over this one

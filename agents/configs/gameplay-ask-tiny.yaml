@@ -2,7 +2,7 @@
 # game-play navigator (runs/dg2-s0) with the template guide in general mode, where the navigator samples
 # ask / navigate from an RL ask logit that reads its attended state h~, the dialog clock (steps since the
 # last exchange, questions so far, steps taken) and the entropy and top probability of its moves; each
-# question costs question_cost. The measured sweep (agents/RESULTS-gameplay.md) varies question_cost on
+# question costs question_cost. The measured sweep (docs/joint-finetuning.md) varies question_cost on
 # this config; at 2.0 it asked 4.8 questions per test episode for GP 27.3 against every:4's 26.8 with 6.1.
 # About 8 minutes (6 of updates plus the evaluations).
 #   gameplay train gameplay --config agents/configs/gameplay-ask-tiny.yaml --navigator runs/dg2-s0 \

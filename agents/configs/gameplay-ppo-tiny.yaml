@@ -5,7 +5,7 @@
 # passes over 4 minibatches of each batch's decisions), the success reward only on STOP within 3 m, a
 # penalty for ending without STOP, decaying imitation of the shortest-path oracle; the best checkpoint by
 # GP on the navigator's 4 validation houses. lr 1e-5: at 1e-4 PPO wrecked this navigator within 40
-# updates (agents/RESULTS-gameplay.md). 8 minutes of updates plus the evaluations, under 12 minutes.
+# updates (docs/joint-finetuning.md). 8 minutes of updates plus the evaluations, under 12 minutes.
 #   gameplay train dagger --config agents/configs/navigator-gameplay-tiny.yaml --data ../shared/data --out runs/dg2-s0
 #   gameplay train guide --config agents/configs/guide-tiny.yaml --data ../shared/data --out runs/guide-tiny
 #   gameplay train gameplay --config agents/configs/gameplay-ppo-tiny.yaml --navigator runs/dg2-s0 \

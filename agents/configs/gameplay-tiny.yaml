@@ -6,7 +6,7 @@
 #       --navigator runs/table/vp-r2r/best --guide template --out runs/gameplay-tiny
 # Set learn_asking: true (general mode) to train the ask head jointly; sweep question_cost.
 # The reward and algorithm fields below are at their defaults (the env's own reward, A2C), which is
-# the configuration of agents/RESULTS-gameplay.md; gameplay-ppo-tiny.yaml is the PPO recipe.
+# the configuration of docs/joint-finetuning.md; gameplay-ppo-tiny.yaml is the PPO recipe.
 train_games: procedural:40:11
 eval_games: procedural:16:12
 eval_seeds: 1

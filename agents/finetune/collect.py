@@ -24,18 +24,17 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import torch
 
+from agents.finetune.builders import _learners, _make_games, load_heads, make_partners, reward_terms
+from agents.finetune.config import GameplayTrainConfig
 from agents.finetune.partners import LearnablePartner
 from agents.finetune.rollout import GameplayHeads, Played, RewardTerms, play_batch
 from agents.visitron.model import VisitronNavigator
 from gameplay.tournament.runner import start_ray
 from scenarios.errors import ScenarioError
-
-if TYPE_CHECKING:
-    from agents.finetune.train import GameplayTrainConfig
 
 __all__ = [
     "Episode",
@@ -123,7 +122,6 @@ class WorkerSpec:
 def build_player(spec: WorkerSpec) -> Player:
     """A fresh :class:`Player` of ``spec``: the navigator and heads of its checkpoint, the partners by
     name (co-trained ones wrapped to sample), the training games."""
-    from agents.finetune.train import _learners, _make_games, load_heads, make_partners, reward_terms
     from agents.text import load_tokenizer
 
     cfg = spec.cfg

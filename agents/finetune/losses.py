@@ -32,7 +32,7 @@ from agents.finetune.rollout import GameplayHeads, Played, StoredStep, recompute
 from agents.visitron.model import VisitronNavigator
 
 if TYPE_CHECKING:
-    from agents.finetune.train import GameplayTrainConfig
+    from agents.finetune.config import GameplayTrainConfig
 
 __all__ = [
     "a2c_loss",

@@ -68,6 +68,10 @@ default) plays the batch in lockstep here, as before.
 
 Outputs under ``--out``: ``last/`` (resumable: checkpoint + ``trainer_state.pt``), ``best/`` (best
 held-out GP), ``log.jsonl``, ``train_config.json``, ``summary.json``.
+
+The settings are :class:`~agents.finetune.config.GameplayTrainConfig` (importable from here too); what
+the trainer and its rollout workers both build from them (reward terms, games, partners, heads) is in
+:mod:`agents.finetune.builders`.
 """
 
 from __future__ import annotations
@@ -86,6 +90,16 @@ from torch import nn
 
 from agents.checkpoints import resolve_checkpoint
 from agents.config import config_to_dict, describe_config, load_config
+from agents.finetune.builders import (
+    HEADS_FILE,
+    _learners,
+    _make_games,
+    _not_learnable,
+    load_heads,
+    make_partners,
+    read_heads,
+    reward_terms,
+)
 from agents.finetune.collect import (
     Episode,
     LocalCollector,
@@ -93,6 +107,13 @@ from agents.finetune.collect import (
     RayCollector,
     WorkerSpec,
     import_ray,
+)
+from agents.finetune.config import (
+    _TRAIN_GUIDE,
+    ALGORITHMS,
+    DEFAULT_GUIDE,
+    ROLLOUT_BACKENDS,
+    GameplayTrainConfig,
 )
 from agents.finetune.losses import a2c_loss, ppo_batch, ppo_loss, reinforce_loss
 from agents.finetune.partners import LearnablePartner
@@ -119,111 +140,10 @@ __all__ = [
     "make_partners",
     "load_heads",
     "reward_terms",
+    "read_heads",
+    "HEADS_FILE",
     "main",
 ]
-
-HEADS_FILE = "gameplay_heads.safetensors"
-#: the default partner: the seq2seq guide of ``gameplay train guide --config agents/configs/guide-tiny.yaml
-#: --out runs/guide-tiny`` (trained on the human NDH answers of the training houses)
-DEFAULT_GUIDE = "seq2seq:runs/guide-tiny"
-_TRAIN_GUIDE = (
-    "gameplay train guide --config agents/configs/guide-tiny.yaml --data DATA --out runs/guide-tiny"
-)
-ALGORITHMS = ("a2c", "ppo")
-ROLLOUT_BACKENDS = ("local", "ray")
-ROLES = ("guide", "questioner")
-
-
-@dataclass
-class GameplayTrainConfig:
-    """Joint fine-tuning of the navigator in game-play (``gameplay train gameplay``)."""
-
-    train_games: str = "procedural:40:11"
-    "game-set spec of the training games"
-    eval_games: str = "procedural:16:12"
-    "game-set spec of the held-out games (other houses) for the periodic evaluation"
-    eval_seeds: int = 1
-    "episodes per held-out game in the periodic evaluation (seed indices 0..eval_seeds-1)"
-    mode: str = "regular"
-    "game mode while training: 'regular' (asks every ask_every moves) or 'general' (needs learn_asking)"
-    ask_every: int = 4
-    "regular mode: moves between questions"
-    max_steps: int = 20
-    "navigation actions per episode"
-    question_cost: float = 0.1
-    "reward cost per question (the env's GameConfig.question_cost)"
-    progress_weight: float = 1.0
-    "reward per metre of reduction of the distance to the goal region at each move"
-    success_reward: float = 3.0
-    "reward on STOP with navigation error under 3 m (the SR test; the env's success_bonus)"
-    no_stop_penalty: float = 0.0
-    "reward cost when an episode ends without STOP (truncated at max_steps or max_turns)"
-    learn_asking: bool = False
-    "train a binary ask head jointly (general mode; asking is an action that costs question_cost)"
-    ask_timing: bool = False
-    "the ask logit also reads the dialog clock (steps since the last exchange, questions so far, steps \
-taken), as a learned head with timing_features does: it can learn when an answer is used up"
-    ask_uncertainty: bool = False
-    "the ask logit also reads the entropy and top probability of the navigator's move distribution \
-(what uncertainty:T thresholds), as a learned head with uncertainty_features does"
-    ask_entropy_coef: float = -1.0
-    "entropy bonus of the ask/navigate decisions (PPO; < 0 = entropy_coef): a larger one keeps the ask \
-logit exploring when the question cost is close to what a question is worth"
-    algorithm: str = "a2c"
-    "'a2c' (one step per batch, backprop through the episode) or 'ppo' (clipped surrogate on GAE)"
-    ppo_epochs: int = 4
-    "ppo: passes over each batch of decisions"
-    ppo_minibatches: int = 4
-    "ppo: shuffled minibatches per pass (one optimizer step each)"
-    ppo_clip: float = 0.2
-    "ppo: clip range epsilon of the probability ratio"
-    gae_lambda: float = 0.95
-    "ppo: lambda of the GAE advantages (1 = discounted returns minus the value)"
-    train_guide: bool = False
-    "fine-tune the seq2seq guide too (REINFORCE on its sampled utterances, the same reward)"
-    train_questioner: bool = False
-    "fine-tune the seq2seq questioner too (REINFORCE on its sampled utterances, the same reward)"
-    partner_lr: float = 1e-5
-    "AdamW learning rate of the co-trained guide / questioner"
-    iters: int = 60
-    "updates; each plays batch_size episodes"
-    batch_size: int = 16
-    "episodes per update (played in lockstep)"
-    lr: float = 1e-4
-    "AdamW learning rate of the decoder"
-    heads_lr: float = 1e-3
-    "AdamW learning rate of the value and ask heads (fresh, so faster than the decoder)"
-    gamma: float = 0.95
-    "discount of the returns"
-    value_coef: float = 0.5
-    "weight of the value-baseline loss"
-    entropy_coef: float = 0.01
-    "weight of the entropy bonus"
-    imitation_weight: float = 0.5
-    "initial weight of the cross-entropy to the oracle's action (DAgger-style); 0 = pure A2C"
-    imitation_final: float = 0.1
-    "imitation weight at the last update (linear decay)"
-    grad_clip: float = 1.0
-    "gradient-norm clip"
-    eval_every: int = 20
-    "updates between held-out evaluations (and best/ checkpoints)"
-    seed: int = 0
-    "seed of the episode draws and the action sampling"
-    rollout_workers: int = 0
-    "chunks each batch is played in (0 = the batch in lockstep in this process); see rollout_backend"
-    rollout_backend: str = "local"
-    "'local' (the chunks one after another here) or 'ray' (one Ray actor per chunk; needs ppo)"
-    ray_address: str = ""
-    "ray: the address of a running cluster ('' = a local instance with rollout_workers CPUs)"
-    threads: int = 2
-    "torch CPU threads"
-    time_limit_min: float = 0.0
-    "stop after this many minutes (0 = no limit); the final evaluation still runs"
-    guide: str = DEFAULT_GUIDE
-    "the pretrained guide when --guide is not given: the seq2seq guide trained on human NDH answers \
-(agents/configs/guide-tiny.yaml); template is the other"
-    questioner: str = "template"
-    "the questioner when --questioner is not given"
 
 
 def _check(cfg: GameplayTrainConfig, partners: dict[str, str]) -> None:
@@ -287,85 +207,7 @@ def _check_default_guide(guide: str) -> None:
         )
 
 
-def _not_learnable(role: str, name: str) -> ScenarioError:
-    return ScenarioError(
-        f"train_{role}: the {role} {name!r} cannot learn; give a seq2seq one (--{role} seq2seq:DIR)"
-    )
-
-
-def reward_terms(cfg: GameplayTrainConfig) -> RewardTerms:
-    """The shaped reward of the config (module docstring)."""
-    return RewardTerms(cfg.progress_weight, cfg.success_reward, cfg.no_stop_penalty, cfg.question_cost)
-
-
-# ----------------------------------------------------------------------------- play
-def _make_games(spec: str, data_dir: Path | None, cfg: GameplayTrainConfig) -> tuple[Any, Any, Any]:
-    """(GameSet, features, GameConfig) for a spec."""
-    from gameplay.state import GameConfig
-    from scenarios.features import SemanticFeatures
-    from scenarios.sets import load_game_set
-
-    games = load_game_set(spec, data_dir)
-    rules = GameConfig(
-        mode="general" if cfg.learn_asking else cfg.mode,
-        ask_every=cfg.ask_every,
-        max_steps=cfg.max_steps,
-        max_degree=max(1, games.max_degree),
-        **reward_terms(cfg).rules(),
-    )
-    return games, SemanticFeatures(games.scenes), rules
-
-
-def make_partners(guide: str, questioner: str) -> dict[str, Any]:
-    """The guide and questioner, by name (``template``, ``seq2seq:DIR``, ``random-answer``...)."""
-    from gameplay.policy import resolve
-
-    return {"guide": resolve("guide", guide), "questioner": resolve("questioner", questioner)}
-
-
-def _learners(
-    cfg: GameplayTrainConfig, partners: dict[str, Any], names: dict[str, str], rng: torch.Generator
-) -> dict[str, LearnablePartner]:
-    """Wrap the partners that ``train_guide`` / ``train_questioner`` fine-tune (replacing them in
-    ``partners``); a flag on a partner that is not a seq2seq model is a ScenarioError."""
-    from agents.seq2seq.policy import Seq2SeqPolicy
-
-    learners = {}
-    for role in ROLES:
-        if not getattr(cfg, f"train_{role}"):
-            continue
-        if not isinstance(partners[role], Seq2SeqPolicy):
-            raise _not_learnable(role, names[role])
-        learners[role] = partners[role] = LearnablePartner(partners[role], rng)
-    return learners
-
-
-# ----------------------------------------------------------------------------- checkpoints
-def load_heads(path: str | Path, d: int, timing: bool = False, uncertainty: bool = False) -> GameplayHeads:
-    """The value/ask heads saved beside a fine-tuned navigator (fresh ones when absent), with an ask
-    logit on h~ plus the inputs asked for. A saved ask logit on other inputs is not taken: it starts
-    fresh (the value head is still loaded)."""
-    heads = GameplayHeads(d, timing, uncertainty)
-    f = Path(path) / HEADS_FILE
-    if f.is_file():
-        saved, inputs = read_heads(f)
-        if inputs != (timing, uncertainty):
-            saved = {k: v for k, v in saved.items() if not k.startswith("ask.")}
-            saved.update({f"ask.{k}": v for k, v in heads.ask.state_dict().items()})
-        heads.load_state_dict(saved)
-    return heads
-
-
-def read_heads(path: str | Path) -> tuple[dict[str, torch.Tensor], tuple[bool, bool]]:
-    """(the tensors, (timing, uncertainty): the extra inputs of its ask logit) of a heads file."""
-    from safetensors import safe_open
-
-    with safe_open(str(path), framework="pt") as f:
-        meta = f.metadata() or {}
-        state = {k: f.get_tensor(k) for k in f.keys()}
-    return state, (meta.get("ask_timing") == "true", meta.get("ask_uncertainty") == "true")
-
-
+# ----------------------------------------------------------------------------- the run
 @dataclass
 class _Run:
     """A fine-tuning run in progress: the model and heads, their optimizers, the partners and games."""

@@ -11,13 +11,12 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import torch
 
-if TYPE_CHECKING:
-    from agents.visitron.model import VisitronConfig
+from agents.visitron.configuration import DIR_DIM, VisitronConfig
 
 __all__ = [
     "EncoderBatch",
@@ -47,7 +46,6 @@ __all__ = [
 # Segment ids of the encoder tokens (for pre-training heads; BERT's token_type is 0 text, 1 tags+image).
 SEG_SPECIAL, SEG_TARGET, SEG_QUESTION, SEG_ANSWER, SEG_TAG, SEG_VISUAL, SEG_PAD = 0, 1, 2, 3, 4, 5, -1
 N_VIEWS = 36
-DIR_DIM = 128
 N_TURN = 6  # left, right, up, down, forward, stop (ASK = index 6 is masked)
 _VIEW_H = np.tile(np.deg2rad(np.arange(12) * 30.0), 3)  # (36,) absolute view headings
 _VIEW_E = np.repeat(np.deg2rad(np.array([-30.0, 0.0, 30.0])), 12)  # (36,) view elevations

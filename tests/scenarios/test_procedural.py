@@ -127,7 +127,7 @@ def test_view_tags_consistent(houses):
 
 def test_view_binning_matches_view_index():
     # The vectorised binning of procedural view tags agrees with scene.view_index.
-    from scenarios.procedural import _view_tags
+    from scenarios.house_objects import view_tags as _view_tags
 
     g = generate_house(5).graph
     vp_room = np.zeros(len(g), dtype=np.int64)

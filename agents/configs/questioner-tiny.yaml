@@ -1,4 +1,6 @@
-# Seq2seq Questioner, tiny: about 5 minutes on 2 CPU cores.
+# Seq2seq Questioner, tiny: scripted dialogs, then NDH's human questions; about 25 minutes on one CPU core
+# (1,100 steps). Its held-out houses are the game-play navigator's (test 0.33 / val 0.15, split_seed 0), so
+# the all-learned lineup plays houses none of its agents trained on.
 #   gameplay train questioner --config agents/configs/questioner-tiny.yaml --data ../shared/data --out runs/questioner-tiny
 # `gameplay train questioner --show-config` lists every key with its doc and default.
 role: questioner
@@ -13,7 +15,7 @@ max_target_len: 32
 lookahead: 5
 step_features: false
 ndh: [ndh/val_seen.json]
-test_fraction: 0.2
+test_fraction: 0.33
 val_fraction: 0.15
 split_seed: 0
 scripted_games: procedural:40:1
@@ -26,10 +28,10 @@ lr: 0.001
 finetune_lr: 0.0003
 warmup_steps: 0
 lr_schedule: constant
-pretrain_steps: 300
-finetune_steps: 200
+pretrain_steps: 800
+finetune_steps: 300
 finetune_mix: 0.25
 eval_every: 50
 seed: 0
-threads: 2
+threads: 1
 time_limit_min: 0

@@ -36,7 +36,7 @@ import yaml
 
 from scenarios.errors import ScenarioError
 
-__all__ = ["parse_guides", "write_spec", "bleu_scores", "scorecard_table", "main"]
+__all__ = ["parse_guides", "write_spec", "write_all_learned_spec", "bleu_scores", "scorecard_table", "main"]
 
 NDH_FILE = "ndh/val_seen.json"
 R2R_FILES = ("r2r/R2R_train.json", "r2r/R2R_val_seen.json")
@@ -112,6 +112,57 @@ def write_spec(
         "seeds": 1,
         "mode": "regular",
         "ask_every": 4,
+        "lookahead": LOOKAHEAD,
+        "max_steps": 40,
+        "action_space": "viewpoint",
+        "lineups": lineups,
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return spec
+
+
+def write_all_learned_spec(
+    navigator: str,
+    asking: str,
+    questioner: str,
+    guides: Sequence[str],
+    data_dir: Path,
+    out: Path,
+    part: str = "test",
+    limit: int = 0,
+) -> dict:
+    """The all-learned lineup (game-play VISITRON, its asking head, seq2seq questioner and guide, general
+    mode; one lineup per guide seed) beside the all-scripted one (follower, template questioner and
+    guide, regular every:4), the same navigator with template partners, and the navigator never asking."""
+    from agents.dagger.houses import cvdn_spec
+
+    nav = f"visitron:{navigator}"
+    lineups: list[dict[str, Any]] = [
+        {"name": "scripted.0@template.0", "navigator": "follower", "mode": "regular"},
+        {"name": "learned.0@none.0", "navigator": nav, "asking": "never"},
+        {"name": "learned-template.0@template.0", "navigator": nav, "asking": asking},
+    ]
+    for j, guide in enumerate(guides):
+        lineups.append(
+            {
+                "name": f"learned.0@all-learned.{j}",
+                "navigator": nav,
+                "asking": asking,
+                "questioner": questioner,
+                "guide": guide,
+            }
+        )
+    houses = test_houses(data_dir, part)
+    houses = houses[:limit] if limit > 0 else houses
+    spec = {
+        "name": "all-learned",
+        "description": f"all-learned vs all-scripted lineups, CVDN games of the {len(houses)} {part} houses",
+        "scenarios": [cvdn_spec(houses)],
+        "seeds": 1,
+        "mode": "general",
+        "ask_every": 4,
+        "max_turns": 20,
         "lookahead": LOOKAHEAD,
         "max_steps": 40,
         "action_space": "viewpoint",
@@ -318,6 +369,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 metavar="DIR",
                 help="a game-play navigator run (repeat per seed)",
             )
+    a = sub.add_parser("all-learned", help="the all-learned lineup beside the all-scripted one")
+    a.add_argument("--navigator", required=True, metavar="DIR", help="the game-play navigator run")
+    a.add_argument("--asking", required=True, help="its asking policy, e.g. learned:runs/asker-search-s0")
+    a.add_argument("--questioner", required=True, help="e.g. seq2seq:runs/questioner-tiny")
+    a.add_argument("--guide", action="append", required=True, metavar="SPEC", help="repeat per guide seed")
+    a.add_argument("--data", required=True)
+    a.add_argument("--out", required=True)
+    a.add_argument("--houses", choices=["test", "val"], default="test")
+    a.add_argument("--limit", type=int, default=0, help="only the first N of those houses (sorted)")
     t = sub.add_parser("table")
     t.add_argument("dir", nargs="+", help="tournament folders of the scorecard (read as one)")
     t.add_argument("--bleu", default="")
@@ -333,6 +393,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.houses,
             args.limit,
             args.first_seed,
+        )
+        print(f"wrote {args.out}: {len(spec['lineups'])} lineups")
+        return 0
+    if args.cmd == "all-learned":
+        spec = write_all_learned_spec(
+            args.navigator,
+            args.asking,
+            args.questioner,
+            args.guide,
+            Path(args.data),
+            Path(args.out),
+            args.houses,
+            args.limit,
         )
         print(f"wrote {args.out}: {len(spec['lineups'])} lineups")
         return 0

@@ -66,3 +66,43 @@ def test_scorecard_end_to_end(data_dir, tmp_path, monkeypatch):
     scorecard.plot(table, tmp_path / "plot.png")
     assert (tmp_path / "plot.png").stat().st_size > 1000
     assert json.loads(json.dumps(table))  # the JSON the CLI writes
+
+
+def test_all_learned_spec_pairs_the_learned_lineups_with_the_scripted_one(data_dir, tmp_path, monkeypatch):
+    import torch
+
+    from agents.text import load_tokenizer
+    from agents.visitron.model import VisitronConfig, build_model
+    from gameplay.tournament import parse_spec
+
+    house = scorecard.test_houses(data_dir)[0]
+    monkeypatch.setattr(scorecard, "test_houses", lambda d, part="test": (house,))
+    tok = load_tokenizer()
+    torch.manual_seed(0)
+    nav = tmp_path / "nav"
+    sizes = dict(hidden_size=32, num_layers=1, num_heads=2, intermediate_size=64, decoder_hidden=32)
+    build_model(
+        VisitronConfig(**sizes, action_embed=16, max_text_tokens=96, max_tag_tokens=24), tok
+    ).save_pretrained(nav, tok)
+    spec = scorecard.write_all_learned_spec(
+        str(nav), "every:3", "template", ["template", "random-answer"], data_dir, tmp_path / "s.yaml"
+    )
+    lineups = {lu["name"]: lu for lu in spec["lineups"]}
+    assert list(lineups) == [
+        "scripted.0@template.0",
+        "learned.0@none.0",
+        "learned-template.0@template.0",
+        "learned.0@all-learned.0",
+        "learned.0@all-learned.1",
+    ]
+    assert lineups["scripted.0@template.0"] == {
+        "name": "scripted.0@template.0",
+        "navigator": "follower",
+        "mode": "regular",
+    }
+    assert spec["mode"] == "general" and spec["ask_every"] == 4
+    assert lineups["learned.0@all-learned.1"]["guide"] == "random-answer"
+    loaded = yaml.safe_load((tmp_path / "s.yaml").read_text())
+    loaded["data"] = str(data_dir)
+    parsed = parse_spec(loaded, source="s.yaml")  # every agent resolves
+    assert len(parsed.lineups) == 5

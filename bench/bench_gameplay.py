@@ -1,6 +1,12 @@
 """Game-play speed: the env with scripted agents (raw, wrapped, PettingZoo's performance_benchmark),
 next to a plain Python loop doing the same graph moves; scripted episodes per second; and the batched
-runner vs the plain loop with a policy whose cost is one (batched) call."""
+runner vs the plain loop with a policy whose cost is one (batched) call.
+
+The headline is the public ``env()`` with random legal actions as a share of a plain Python random walk
+over the same graph, both measured in this run (interleaved rounds, the median round): a ratio holds
+on a loaded machine where rates do not, so a regression shows. The env is fresh in each round, its
+caches cold (the first seconds of any run, where most of the cost of observations and records is
+building what is then memoised), and timed again warm. The target is >= 1% cold."""
 
 from __future__ import annotations
 
@@ -50,6 +56,41 @@ def _plain_loop(seconds: float = 2.0) -> float:
             pos = rng.choice(adj[pos])
         steps += 10_000
     return steps / (time.perf_counter() - start)
+
+
+def env_vs_plain_walk(rounds: int = 3, env_seconds: float = 2.0, walk_seconds: float = 1.0) -> dict:
+    """The public ``env()`` (wrappers included, random legal actions) against the plain random walk,
+    side by side: ``rounds`` interleaved measurements. Each round times the walk, then a fresh
+    ``env()`` for ``env_seconds`` (its caches cold, as a user's first seconds: the headline), then the
+    same env for as long again (warm). The rates and ratios of the median round (by the cold ratio),
+    and every round's cold ratio."""
+    runs = []
+    for _ in range(rounds):
+        walk = _plain_loop(walk_seconds)
+        e = env(games=GAMES)
+        cold = _agent_steps(e, env_seconds)
+        warm = _agent_steps(e, env_seconds)
+        runs.append((cold / walk, cold, walk, warm))
+    ratio, rate, walk, warm = sorted(runs)[len(runs) // 2]
+    return {
+        "env_agent_steps_per_s": round(rate),
+        "plain_walk_steps_per_s": round(walk),
+        "env_over_plain_walk_percent": round(100 * ratio, 3),
+        "warm_env_agent_steps_per_s": round(warm),
+        "warm_env_over_plain_walk_percent": round(100 * warm / walk, 3),
+        "rounds_percent": [round(100 * r[0], 3) for r in runs],
+    }
+
+
+def side_by_side(side: dict) -> str:
+    """One line of :func:`env_vs_plain_walk`'s figures, for results.md and the terminal."""
+    rounds = ", ".join(f"{r:.2f}%" for r in side["rounds_percent"])
+    return (
+        f"env() {side['env_agent_steps_per_s'] / 1e3:.1f}k agent-steps/s | plain walk "
+        f"{side['plain_walk_steps_per_s'] / 1e6:.2f}M steps/s | ratio "
+        f"{side['env_over_plain_walk_percent']:.2f}% (target >= 1%; rounds {rounds}) | warm env() "
+        f"{side['warm_env_agent_steps_per_s'] / 1e3:.1f}k, {side['warm_env_over_plain_walk_percent']:.2f}%"
+    )
 
 
 def _pettingzoo_benchmark(e) -> float:
@@ -116,6 +157,10 @@ def run() -> dict:
     from agents.scripted.questioner import TemplateQuestioner
 
     out: dict = {}
+    side = env_vs_plain_walk()
+    out["env()_vs_plain_walk"] = side_by_side(side)
+    print(f"   env() vs plain walk: {out['env()_vs_plain_walk']}", flush=True)
+    out.update({f"env()_vs_plain_walk.{k}": v for k, v in side.items()})
     floor = _plain_loop()
     raw = _agent_steps(raw_env(games=GAMES))
     wrapped = _agent_steps(env(games=GAMES))
@@ -128,7 +173,8 @@ def run() -> dict:
     out["pettingzoo_performance_benchmark_env()_turns_per_s"] = round(_pettingzoo_benchmark(env(games=GAMES)))
     out["wrapped_over_raw"] = round(wrapped / raw, 2)
     out["targets"] = (
-        "raw >= 150k agent-steps/s, env() >= 35k, scripted >= 1000 episodes/s, batched B=64 >= 10x plain"
+        "env() >= 1% of the plain walk in the same run, raw >= 150k agent-steps/s, env() >= 35k, "
+        "scripted >= 1000 episodes/s, batched B=64 >= 10x plain"
     )
 
     rules = {"mode": "regular", "ask_every": 4, "max_steps": 20}  # 20 navigator steps, 5 exchanges

@@ -49,7 +49,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space, concatenate, create_empty_array
 
-from gameplay.env import DEFAULT_GAMES, raw_env
+from gameplay.aec import DEFAULT_GAMES, raw_env
 from gameplay.play import reset_policies
 from gameplay.policy import resolve
 from gameplay.state import (

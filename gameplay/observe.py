@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from gameplay.state import GameConfig, GameState
+from gameplay.state import GameConfig, GameState, LookaheadPlan
 
 __all__ = ["Observer"]
 
@@ -29,6 +29,8 @@ class Observer:
         self.config = config
         self._cache: dict[tuple, tuple[np.ndarray, str, np.ndarray]] = {}
         self._guide_cache: dict[tuple, tuple[np.ndarray, str]] = {}
+        # a plan -> the numbers of its later steps, and its first step's numbers after the turn
+        self._plan_rows: dict[LookaheadPlan, tuple[np.ndarray, tuple[float, ...] | None]] = {}
 
     def observe(self, st: GameState, agent: str) -> dict:
         """The observation dict of ``agent`` ("navigator", "questioner" or "guide") at ``st``."""
@@ -63,6 +65,7 @@ class Observer:
         """Drop the memoised arrays."""
         self._cache.clear()
         self._guide_cache.clear()
+        self._plan_rows.clear()
 
     def _guide_obs(self, st: GameState) -> dict:
         key = (st.game.game_id, st.pos, st.heading)
@@ -80,10 +83,34 @@ class Observer:
         }
 
     def _guide_numbers(self, st: GameState) -> tuple[np.ndarray, str]:
-        steps = st.lookahead_steps()
-        num = np.zeros((self.config.lookahead, 5), dtype=np.float32)
-        for k, s in enumerate(steps):
-            dz = {"up": 1.0, "down": -1.0}.get(s["stairs"], 0.0)
-            num[k] = (s["rel_heading"], dz, s["distance"], float(s["in_goal"]), 1.0)
+        """The look-ahead numbers and JSON at ``st``: what does not depend on the heading comes from
+        the plan memoised per viewpoint (:meth:`GameState.lookahead_plan`); only the first turn is new."""
+        plan = st.lookahead_plan()
+        cached = self._plan_rows.get(plan)
+        if cached is None:
+            if len(self._plan_rows) > 20_000:
+                self._plan_rows.clear()
+            cached = self._plan_rows[plan] = self._rows(plan)
+        rows, first = cached
+        num = rows.copy()
+        rel = None
+        if first is not None:
+            rel = plan.first_rel(st.heading)
+            num[0] = (round(rel, 4), *first)
         num.flags.writeable = False
-        return num, st.guide_path_text(steps)
+        return num, plan.text(rel)
+
+    def _rows(self, plan: LookaheadPlan) -> tuple[np.ndarray, tuple[float, ...] | None]:
+        """The numbers of the plan's steps after the first, and the first step's numbers after its turn."""
+        num = np.zeros((self.config.lookahead, 5), dtype=np.float32)
+        cols = [
+            (_stairs(static), static["distance"], float(in_goal), 1.0) for _, _, static, in_goal in plan.steps
+        ]
+        for k, rel in enumerate(plan.rels, start=1):
+            num[k] = (round(rel, 4), *cols[k])
+        return num, (cols[0] if cols else None)
+
+
+def _stairs(static: dict) -> float:
+    """A step's stairs as a number: +1 up, -1 down, 0 level."""
+    return {"up": 1.0, "down": -1.0}.get(static["stairs"], 0.0)

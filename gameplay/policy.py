@@ -26,6 +26,7 @@ __all__ = [
     "AskingPolicy",
     "resolve",
     "make_lineup",
+    "lineup_labels",
     "slot_ids",
     "reset_pairs",
     "split_budget",
@@ -190,6 +191,25 @@ def resolve(role: str, name: str | Any, **options: Any) -> Any:
         return _load(name, what)(**options)
     valid = ", ".join(sorted(table))
     raise PolicyNameError(f"{what}: unknown name; valid {role} names: {valid}, or module:Class")
+
+
+def lineup_labels(
+    navigator: str | Any,
+    questioner: str | Any = "template",
+    guide: str | Any = "template",
+    asking: str | Any | None = None,
+) -> dict[str, str]:
+    """Who played, as each episode record stores it (:attr:`gameplay.record.EpisodeRecord.lineup`):
+    the agent specs as the user gave them (``asking`` only when there is one). A policy object, not a
+    name, is labelled ``module:Class``. ``gameplay play`` and tournaments both label with this."""
+
+    def label(spec: str | Any) -> str:
+        return spec if isinstance(spec, str) else f"{type(spec).__module__}:{type(spec).__qualname__}"
+
+    out = {"navigator": label(navigator), "questioner": label(questioner), "guide": label(guide)}
+    if asking is not None:
+        out["asking"] = label(asking)
+    return out
 
 
 def make_lineup(

@@ -4,6 +4,7 @@ metrics), serialisable to one JSON line, plus the game-play metrics computed fro
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
@@ -12,7 +13,7 @@ import numpy as np
 from gameplay import metrics as M
 from scenarios.graph import NavGraph
 
-__all__ = ["Utterance", "EpisodeRecord", "gameplay_metrics", "format_transcript"]
+__all__ = ["Utterance", "EpisodeRecord", "gameplay_metrics", "GoalMetrics", "format_transcript"]
 
 
 @dataclass(frozen=True)
@@ -110,3 +111,89 @@ def gameplay_metrics(
         "ndtw": nd,
         "sdtw": sr * nd,
     }
+
+
+class GoalMetrics:
+    """:func:`gameplay_metrics` for the trajectories of one game (one start, one goal region), with
+    what depends only on the game computed once: the distance of every viewpoint to the region, the
+    goal viewpoint closest to the start, the shortest path to it and its length. The results are the
+    same numbers, bit for bit, in the same key order; episodes of a few steps cost a few microseconds
+    (plain Python over short lists instead of numpy calls on tiny arrays).
+
+    Args:
+        graph: the house's graph.
+        start: the start viewpoint's index (``trajectory[0]`` of every episode of the game).
+        ends: the goal region's viewpoint indices (``end_panos``).
+        goal_dist: (N,) the distance of each viewpoint to the closest of ``ends`` (computed if None).
+    """
+
+    def __init__(self, graph: NavGraph, start: int, ends: np.ndarray, goal_dist: np.ndarray | None = None):
+        self.graph = graph
+        self.start = int(start)
+        self.ends = np.asarray(ends, dtype=np.int64)
+        dist = graph.dist
+        if goal_dist is None:
+            goal_dist = dist[:, self.ends].min(axis=1)
+        self._near: list[float] = np.asarray(goal_dist, dtype=np.float64).tolist()
+        goal = int(self.ends[int(dist[self.start, self.ends].argmin())])
+        self._sp = float(dist[self.start, goal])
+        self._ref = np.array(graph.shortest_path_idx(self.start, goal), dtype=np.int64)
+        self._cols: dict[int, list[float]] = {}  # viewpoint -> its distances to the reference path
+        self._steps: dict[tuple[int, int], float] = {}  # (a, b) -> dist[a, b] of the steps seen
+
+    def metrics(self, trajectory: Sequence[int], radius: float = 3.0) -> dict[str, float]:
+        """The metrics of :func:`gameplay_metrics` for a trajectory of viewpoint indices."""
+        q = trajectory
+        if not len(q) or q[0] != self.start:
+            return gameplay_metrics(self.graph, q, self.ends, radius)
+        near = self._near
+        ne = near[q[-1]]
+        sr = float(ne < radius)
+        closest = min([near[v] for v in q])
+        pl = self._path_length(q)
+        sp = self._sp
+        nd = self._ndtw(q)
+        return {
+            "gp": float(near[q[0]] - ne),
+            "nav_error": ne,
+            "sr": sr,
+            "osr": float(closest < radius),
+            "path_length": pl,
+            "spl": sr * (sp / max(pl, sp) if sp > 0 else float(pl == 0)),
+            "ndtw": nd,
+            "sdtw": sr * nd,
+        }
+
+    def _path_length(self, q: Sequence[int]) -> float:
+        """``float(dist[q[:-1], q[1:]].sum())``: numpy sums fewer than 8 numbers left to right, as
+        here; longer trajectories go through the same numpy sum (pairwise) as gameplay_metrics."""
+        steps, dist = self._steps, self.graph.dist
+        lengths = []
+        for a, b in zip(q[:-1], q[1:]):
+            d = steps.get((a, b))
+            if d is None:
+                d = steps[(a, b)] = float(dist[a, b])
+            lengths.append(d)
+        if len(lengths) >= 8:
+            return float(np.array(lengths, dtype=np.float64).sum())
+        total = 0.0
+        for d in lengths:
+            total += d
+        return total
+
+    def _ndtw(self, q: Sequence[int]) -> float:
+        """``metrics.ndtw_from_cost(dist[ref[:, None], q])``: the cost rows in plain Python and the same
+        recurrence (:func:`gameplay.metrics._dtw_rows`) where that function runs it in Python."""
+        ref, cols, dist = self._ref, self._cols, self.graph.dist
+        m, n = len(ref), len(q)
+        if max(m, n) > M._DTW_PY_MAX:  # numpy's vectorised rows (when every cost is finite)
+            return M.ndtw_from_cost(dist[ref[:, None], np.asarray(q, dtype=np.int64)])
+        columns = []
+        for v in q:
+            c = cols.get(v)
+            if c is None:
+                c = cols[v] = dist[ref, v].tolist()
+            columns.append(c)
+        # _dtw_cost runs over the shorter side: rows of C (m <= n) or of its transpose (m > n)
+        rows = columns if m > n else list(zip(*columns))
+        return math.exp(-M._dtw_rows(rows) / (M.MARGIN * m))

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from gameplay.record import EpisodeRecord, Utterance, gameplay_metrics
+from gameplay.record import EpisodeRecord, GoalMetrics, Utterance
 from scenarios.graph import wrap_angle
 from scenarios.scene import Game, Scene
 
@@ -43,6 +43,7 @@ __all__ = [
     "STOP",
     "ASK",
     "TURN_ACTIONS",
+    "LookaheadPlan",
 ]
 
 AGENTS = ("navigator", "questioner", "guide")
@@ -143,6 +144,7 @@ class GameTables:
         d = g.dist[:, self.goal_idx]  # (N, G)
         self.goal_dist = d.min(axis=1)  # (N,) metres to the closest goal viewpoint
         self.goal_near = self.goal_idx[d.argmin(axis=1)]  # (N,) that viewpoint
+        self.goal_dist_list: list[float] = self.goal_dist.tolist()
         self.in_goal = np.zeros(len(g), dtype=bool)
         self.in_goal[self.goal_idx] = True
         self.start = g.idx(game.start)
@@ -150,6 +152,72 @@ class GameTables:
             raise ValueError(f"game {game.game_id}: the goal region is unreachable from start {game.start}")
         self.masks: dict[tuple, np.ndarray] = {}
         self.oracle: dict[tuple, int] = {}
+        self.plans: dict[tuple[int, int], LookaheadPlan] = {}  # (viewpoint, lookahead) -> the guide's plan
+        self._graph = g
+        self._scorer: GoalMetrics | None = None
+
+    @property
+    def scorer(self) -> GoalMetrics:
+        """The game's :class:`~gameplay.record.GoalMetrics` (built on the first record)."""
+        if self._scorer is None:
+            self._scorer = GoalMetrics(self._graph, self.start, self.goal_idx, self.goal_dist)
+        return self._scorer
+
+
+@dataclass(frozen=True, eq=False)  # hashed by identity: one plan per viewpoint and game
+class LookaheadPlan:
+    """What the guide's look-ahead from one viewpoint holds whatever the navigator's heading: the
+    shortest path's next steps (the turn of each after the first is relative to the step before) and
+    the JSON of :meth:`GameState.guide_path_text` in pieces around the first step's turn, the one part
+    that depends on the heading. Built once per viewpoint of a game; a new heading costs a few string
+    joins instead of the path, the room lookups and a JSON encoding."""
+
+    steps: tuple[tuple[float, str, dict, bool], ...]
+    "per step: its absolute heading, its viewpoint id, its goal-independent facts, whether it is in the goal region"
+    rels: tuple[float, ...]
+    "the turn (radians) of each step after the first from the heading of the step before"
+    head: str
+    "the JSON before the first step"
+    first_json: tuple[str, str]
+    "the first step's JSON before its turn word and after its ``rel_heading``"
+    tail: str
+    "the JSON after the first step"
+
+    def first_rel(self, heading: float) -> float:
+        """The first step's turn (radians) from ``heading`` (there must be a step)."""
+        return float(wrap_angle(self.steps[0][0] - heading))
+
+    def step_dicts(self, first_rel: float) -> list[dict]:
+        """The steps as :meth:`GameState.lookahead_steps` gives them (fresh dicts)."""
+        out = []
+        for (_, vid, static, in_goal), rel in zip(self.steps, (first_rel, *self.rels)):
+            step = {"viewpoint": vid, "turn": turn_word(rel), "rel_heading": round(rel, 4)}
+            step.update(static)
+            step["in_goal"] = in_goal
+            out.append(step)
+        return out
+
+    def text(self, first_rel: float | None) -> str:
+        """``json.dumps({"here": ..., "steps": ...}, separators=(",", ":"))`` with this first turn
+        (None when there are no steps)."""
+        if first_rel is None:
+            return self.head + self.tail
+        before, after = self.first_json
+        return self.head + _step_json(before, first_rel, after) + self.tail
+
+
+def _json_float(x: float) -> str:
+    """A float as ``json.dumps`` writes it."""
+    if x != x:
+        return "NaN"
+    if x in (math.inf, -math.inf):
+        return "Infinity" if x > 0 else "-Infinity"
+    return float.__repr__(x)
+
+
+def _step_json(before: str, rel: float, after: str) -> str:
+    """One look-ahead step's JSON from its fragments (:meth:`GameState._edge_json`) and its turn."""
+    return before + _json_str(turn_word(rel)) + ',"rel_heading":' + _json_float(round(rel, 4)) + after
 
 
 class GameState:
@@ -178,7 +246,8 @@ class GameState:
             t.in_goal,
         )
         self.start = t.start
-        self._masks, self._oracle = t.masks, t.oracle
+        self._masks, self._oracle, self._plans = t.masks, t.oracle, t.plans
+        self.goal_dist_list: list[float] = t.goal_dist_list  # the same, as Python floats
         self.reset()
 
     # ------------------------------------------------------------------ lifecycle
@@ -359,12 +428,12 @@ class GameState:
             )
         stop, ask = (STOP, ASK) if cfg.action_space == VIEWPOINT else (T_STOP, T_ASK)
         if a == stop:
-            bonus = cfg.success_bonus if self.goal_dist[self.pos] < cfg.success_radius else 0.0
+            bonus = cfg.success_bonus if self.goal_dist_list[self.pos] < cfg.success_radius else 0.0
             self._end(terminated=True)
             return bonus
         if a == ask:
             return self._start_exchange()
-        before = self.goal_dist[self.pos]
+        before = self.goal_dist_list[self.pos]
         if cfg.action_space == VIEWPOINT:
             nxt = int(self.candidates()[a - 2])
             self.heading = float(self.graph.heading[self.pos, nxt])
@@ -377,7 +446,7 @@ class GameState:
         else:
             self.elevation += TURN_STEP if a == T_UP else -TURN_STEP
         self.steps += 1
-        reward = float(before - self.goal_dist[self.pos])
+        reward = before - self.goal_dist_list[self.pos]
         if self.steps >= cfg.max_steps:
             self._end(truncated=True)
         else:
@@ -429,7 +498,11 @@ class GameState:
             cache[(self.pos, self.config.max_degree)] = base
         out = base.copy()
         n = len(self.graph.adj[self.pos])
-        out[:n, 0] = (out[:n, 0] - self.heading + math.pi) % (2 * math.pi) - math.pi
+        rel = out[:n, 0]  # in place, float32 as (rel - heading + pi) % (2 pi) - pi would compute it
+        rel -= self.heading
+        rel += math.pi
+        rel %= 2 * math.pi
+        rel -= math.pi
         if self.elevation:
             out[:n, 1] -= self.elevation
         return out
@@ -441,34 +514,74 @@ class GameState:
         cache = _TAGS_CACHE.setdefault(self.graph, {})
         text = cache.get((self.pos, hq))
         if text is None:
-            views = self.scene.view_tags[self.pos]
-            groups: dict[str, set[str]] = {}
-            for h in range(12):
-                word = _OFFSET_WORD[(h - hq) % 12]
-                for e in range(3):
-                    groups.setdefault(word, set()).update(views[12 * e + h])
-            text = cache[(self.pos, hq)] = "; ".join(
-                f"{w}: {', '.join(sorted(groups[w]))}" for w in _DIRECTION_ORDER if groups.get(w)
-            )
+            columns = cache.get(self.pos)  # the tags of each of the 12 headings, any elevation
+            if columns is None:
+                views = self.scene.view_tags[self.pos]
+                columns = cache[self.pos] = [frozenset().union(*views[h::12]) for h in range(12)]
+            parts = []
+            for word, offsets in _WORD_OFFSETS:
+                tags = set().union(*[columns[(hq + k) % 12] for k in offsets])
+                if tags:
+                    parts.append(f"{word}: {', '.join(sorted(tags))}")
+            text = cache[(self.pos, hq)] = "; ".join(parts)
         return text
 
     def lookahead_steps(self) -> list[dict]:
         """The next ``lookahead`` steps of the shortest path to the closest goal viewpoint, as the guide
         sees them: viewpoint, turn from the previous heading, elevation change, distance, room, objects
         visible there, and whether it lies in the goal region."""
+        plan = self.lookahead_plan()
+        return plan.step_dicts(plan.first_rel(self.heading)) if plan.steps else []
+
+    def lookahead_plan(self) -> LookaheadPlan:
+        """The heading-independent part of :meth:`lookahead_steps` and :meth:`guide_path_text` here
+        (memoised per viewpoint for the game)."""
+        key = (self.pos, self.config.lookahead)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._make_plan()
+        return plan
+
+    def _make_plan(self) -> LookaheadPlan:
         g = self.graph
         goal = int(self.goal_near[self.pos])
         path = g.shortest_path_idx(self.pos, goal)[: self.config.lookahead + 1]
-        steps, heading = [], self.heading
+        steps, rels, jsons, heading = [], [], [], 0.0
         for a, b in zip(path[:-1], path[1:]):
-            h, static = self._edge_info(a, b)
-            rel = float(wrap_angle(h - heading))
-            step = {"viewpoint": static[0], "turn": turn_word(rel), "rel_heading": round(rel, 4)}
-            step.update(static[1])
-            step["in_goal"] = bool(self.in_goal[b])
-            steps.append(step)
+            h, (vid, static) = self._edge_info(a, b)
+            in_goal = bool(self.in_goal[b])
+            before, after = self._edge_json(a, b)
+            after += "true}" if in_goal else "false}"
+            if steps:
+                rel = float(wrap_angle(h - heading))
+                rels.append(rel)
+                jsons.append("," + _step_json(before, rel, after))
+            else:
+                first_json = (before, after)
+            steps.append((h, vid, static, in_goal))
             heading = h
-        return steps
+        if not steps:
+            first_json = ("", "")
+        head = '{"here":' + _JSON.encode(self._here()) + ',"steps":['
+        return LookaheadPlan(tuple(steps), tuple(rels), head, first_json, "".join(jsons) + "]}")
+
+    def _here(self) -> dict:
+        return {
+            "room": self.scene.room_name(self.viewpoint),
+            "in_goal": bool(self.in_goal[self.pos]),
+            "distance_to_goal": round(float(self.goal_dist[self.pos]), 3),
+        }
+
+    def _edge_json(self, a: int, b: int) -> tuple[str, str]:
+        """The JSON of the step a -> b around its turn and its ``in_goal`` value: ``'{"viewpoint":ID,"turn":'``
+        and ``',"stairs":...,"objects":[...],"in_goal":'`` (cached per scene)."""
+        cache = _EDGE_JSON.setdefault(self.graph, {})
+        hit = cache.get((a, b))
+        if hit is None:
+            _, (vid, static) = self._edge_info(a, b)
+            facts = _JSON.encode(static)[1:-1]  # the dict's items, without its braces
+            hit = cache[(a, b)] = ('{"viewpoint":' + _json_str(vid) + ',"turn":', "," + facts + ',"in_goal":')
+        return hit
 
     def _edge_info(self, a: int, b: int) -> tuple[float, tuple[str, dict]]:
         """Heading and the goal-independent facts of the step a -> b (cached per scene)."""
@@ -489,17 +602,10 @@ class GameState:
 
     def guide_path_text(self, steps: list[dict] | None = None) -> str:
         """The guide's look-ahead as JSON (a Text observation; see :meth:`lookahead_steps`)."""
-        return json.dumps(
-            {
-                "here": {
-                    "room": self.scene.room_name(self.viewpoint),
-                    "in_goal": bool(self.in_goal[self.pos]),
-                    "distance_to_goal": round(float(self.goal_dist[self.pos]), 3),
-                },
-                "steps": self.lookahead_steps() if steps is None else steps,
-            },
-            separators=(",", ":"),
-        )
+        if steps is None:
+            plan = self.lookahead_plan()
+            return plan.text(plan.first_rel(self.heading) if plan.steps else None)
+        return _JSON.encode({"here": self._here(), "steps": steps})
 
     def action_name(self, a: int) -> str:
         if self.config.action_space == TURN:
@@ -518,8 +624,9 @@ class GameState:
     # ------------------------------------------------------------------ results
     def record(self, seed: int | None = None) -> EpisodeRecord:
         """The episode's record: trajectory, transcript, question steps and game-play metrics."""
-        traj = [self.graph.ids[i] for i in self.trajectory]
-        metrics = gameplay_metrics(self.graph, self.trajectory, self.goal_idx, self.config.success_radius)
+        ids = self.graph.ids
+        traj = [ids[i] for i in self.trajectory]
+        metrics = self.tables.scorer.metrics(self.trajectory, self.config.success_radius)
         metrics["questions"] = float(self.turns)
         metrics["steps"] = float(self.steps)
         metrics["reward"] = float(self.total_reward)
@@ -538,12 +645,17 @@ class GameState:
 
 
 _PRINTABLE = frozenset(__import__("string").printable)
+#: ``json.dumps(..., separators=(",", ":"))`` without building an encoder at each call
+_JSON = json.JSONEncoder(separators=(",", ":"))
+_json_str = json.encoder.encode_basestring_ascii  # a str as json.dumps writes it (ensure_ascii)
 #: Per-house caches, keyed by the graph (weakly: they go with their house).
 #: graph -> {(a, b): (heading, (viewpoint id, goal-independent facts of the step a -> b))}
 _EDGE_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: graph -> {(a, b): the JSON fragments of the look-ahead step a -> b (GameState._edge_json)}
+_EDGE_JSON: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: graph -> {(viewpoint, max_degree): (max_degree, 4) absolute candidate geometry}
 _CAND_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-#: graph -> {(viewpoint, heading bucket): tags-by-direction text}
+#: graph -> {(viewpoint, heading bucket): tags-by-direction text; viewpoint: its 12 headings' tags}
 _TAGS_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -555,3 +667,5 @@ def _offset_word(k: int) -> str:
 #: view-heading offset (in 30-degree steps, clockwise) -> direction word
 _OFFSET_WORD = [_offset_word(k) for k in range(12)]
 _DIRECTION_ORDER = ("ahead", "slightly left", "slightly right", "left", "right", "behind")
+#: each direction word, in the order of the tags text, with the heading offsets it covers
+_WORD_OFFSETS = tuple((w, tuple(k for k in range(12) if _OFFSET_WORD[k] == w)) for w in _DIRECTION_ORDER)

@@ -12,7 +12,7 @@ import numpy as np
 
 from gameplay.env import raw_env
 from gameplay.play import BatchRunner, play_episode
-from gameplay.policy import make_lineup
+from gameplay.policy import lineup_labels, make_lineup
 from gameplay.record import EpisodeRecord
 from gameplay.state import GameConfig
 from gameplay.threads import THREADS_HELP, limit_threads
@@ -175,6 +175,9 @@ def run(args: argparse.Namespace) -> int:
             batch_size=min(args.batch_size, len(episodes)),
         )
         records = runner.run(episodes)
+    labels = lineup_labels(args.navigator, args.questioner, args.guide, args.asking)
+    for rec in records:  # who played, as a tournament's records say it (the viewer shows it)
+        rec.lineup = dict(labels)
     summary = summarise(records)
     if args.out:
         write_records(args.out, records, summary)

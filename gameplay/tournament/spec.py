@@ -178,11 +178,10 @@ class Lineup:
         return make_lineup(self.navigator, self.questioner, self.guide, self.asking, self.options)
 
     def labels(self) -> dict[str, str]:
-        """The agent names, as stored with each episode record."""
-        out = {"navigator": self.navigator, "questioner": self.questioner, "guide": self.guide}
-        if self.asking is not None:
-            out["asking"] = self.asking
-        return out
+        """The agent names, as stored with each episode record (:func:`gameplay.policy.lineup_labels`)."""
+        from gameplay.policy import lineup_labels
+
+        return lineup_labels(self.navigator, self.questioner, self.guide, self.asking)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,24 @@ def test_play_prints_mean_metrics_and_writes_records(capsys, tmp_path):
     lines = (tmp_path / "records.jsonl").read_text().splitlines()
     assert len(lines) == 32 and json.loads(lines[0])["trajectory"]
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    # every record says who played: the specs as given, as a tournament's records do
+    who = {"navigator": "oracle", "questioner": "template", "guide": "template"}
+    assert all(json.loads(x)["lineup"] == who for x in lines)
+
+
+def test_play_records_carry_the_lineup_as_a_tournament_does(capsys, tmp_path):
+    from gameplay.tournament import parse_spec
+
+    specs = {"navigator": "follower", "guide": "random-answer", "asking": "every:4,budget=2"}
+    args = ["play", "--games", "procedural:2", "--episodes", "3", "--out", str(tmp_path)]
+    assert main(args + [x for k, v in specs.items() for x in (f"--{k}", v)]) == 0
+    capsys.readouterr()
+    records = [json.loads(x) for x in (tmp_path / "records.jsonl").read_text().splitlines()]
+    spec = parse_spec("scenarios: [procedural:2]\nlineups:\n  - " + json.dumps(specs) + "\n", source="t.yaml")
+    assert len(records) == 3
+    assert all(
+        r["lineup"] == {"questioner": "template", **specs} == spec.lineups[0].labels() for r in records
+    )
 
 
 def test_play_episodes_and_asking(capsys):

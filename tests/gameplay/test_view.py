@@ -12,7 +12,7 @@ from gameplay.cli import main
 from gameplay.record import EpisodeRecord
 from gameplay.tournament import parse_spec, run_tournament
 from gameplay.view import build_site, read_data
-from gameplay.view.build import ASSETS, house_data
+from gameplay.view.build import ASSETS, _lineup_label, house_data
 from scenarios.procedural import generate_house
 from scenarios.sets import load_game_set
 
@@ -67,7 +67,12 @@ def test_a_records_folder_becomes_a_site(records_dir: Path, tmp_path: Path, caps
         if x
     ]
     assert ix["kind"] == "records" and len(ix["rows"]) == len(recs) == 5
-    assert [x["name"] for x in ix["lineups"]] == [records_dir.name]  # play records name no lineup
+    # the records say who played (gameplay play --out writes the lineup's specs): the viewer names the
+    # lineup by them and shows each agent, as for a tournament
+    who = {"navigator": "follower", "questioner": "template", "guide": "template", "asking": "every:3"}
+    assert all(r.lineup == who for r in recs)
+    assert [x["name"] for x in ix["lineups"]] == [_lineup_label(who)]
+    assert {k: ix["lineups"][0][k] for k in who} == who
     assert ix["lineups"][0]["metrics"]["gp"]["mean"] == pytest.approx(
         sum(r.metrics["gp"] for r in recs) / 5, abs=1e-3
     )

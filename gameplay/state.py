@@ -20,7 +20,6 @@ viewpoint at each move, ``success_bonus`` on stopping within ``success_radius`` 
 
 from __future__ import annotations
 
-import json
 import math
 import weakref
 from dataclasses import dataclass, field
@@ -28,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from gameplay.lookahead import JSON, LookaheadPlan, make_plan, turn_word
 from gameplay.record import EpisodeRecord, GoalMetrics, Utterance
 from scenarios.graph import wrap_angle
 from scenarios.scene import Game, Scene
@@ -110,20 +110,6 @@ class GameConfig:
         return tuple(cls.__dataclass_fields__)
 
 
-def turn_word(rel_heading: float) -> str:
-    """Name a relative heading (radians, + = clockwise = right): straight, slightly left, left, around..."""
-    d = math.degrees(wrap_angle(rel_heading))
-    a = abs(d)
-    side = "right" if d > 0 else "left"
-    if a < 30:
-        return "straight"
-    if a < 60:
-        return f"slightly {side}"
-    if a < 135:
-        return side
-    return "around"
-
-
 @dataclass
 class _HouseCache:
     """Per-scene arrays shared by all episodes in that house (candidates per viewpoint)."""
@@ -162,62 +148,6 @@ class GameTables:
         if self._scorer is None:
             self._scorer = GoalMetrics(self._graph, self.start, self.goal_idx, self.goal_dist)
         return self._scorer
-
-
-@dataclass(frozen=True, eq=False)  # hashed by identity: one plan per viewpoint and game
-class LookaheadPlan:
-    """What the guide's look-ahead from one viewpoint holds whatever the navigator's heading: the
-    shortest path's next steps (the turn of each after the first is relative to the step before) and
-    the JSON of :meth:`GameState.guide_path_text` in pieces around the first step's turn, the one part
-    that depends on the heading. Built once per viewpoint of a game; a new heading costs a few string
-    joins instead of the path, the room lookups and a JSON encoding."""
-
-    steps: tuple[tuple[float, str, dict, bool], ...]
-    "per step: its absolute heading, its viewpoint id, its goal-independent facts, whether it is in the goal region"
-    rels: tuple[float, ...]
-    "the turn (radians) of each step after the first from the heading of the step before"
-    head: str
-    "the JSON before the first step"
-    first_json: tuple[str, str]
-    "the first step's JSON before its turn word and after its ``rel_heading``"
-    tail: str
-    "the JSON after the first step"
-
-    def first_rel(self, heading: float) -> float:
-        """The first step's turn (radians) from ``heading`` (there must be a step)."""
-        return float(wrap_angle(self.steps[0][0] - heading))
-
-    def step_dicts(self, first_rel: float) -> list[dict]:
-        """The steps as :meth:`GameState.lookahead_steps` gives them (fresh dicts)."""
-        out = []
-        for (_, vid, static, in_goal), rel in zip(self.steps, (first_rel, *self.rels)):
-            step = {"viewpoint": vid, "turn": turn_word(rel), "rel_heading": round(rel, 4)}
-            step.update(static)
-            step["in_goal"] = in_goal
-            out.append(step)
-        return out
-
-    def text(self, first_rel: float | None) -> str:
-        """``json.dumps({"here": ..., "steps": ...}, separators=(",", ":"))`` with this first turn
-        (None when there are no steps)."""
-        if first_rel is None:
-            return self.head + self.tail
-        before, after = self.first_json
-        return self.head + _step_json(before, first_rel, after) + self.tail
-
-
-def _json_float(x: float) -> str:
-    """A float as ``json.dumps`` writes it."""
-    if x != x:
-        return "NaN"
-    if x in (math.inf, -math.inf):
-        return "Infinity" if x > 0 else "-Infinity"
-    return float.__repr__(x)
-
-
-def _step_json(before: str, rel: float, after: str) -> str:
-    """One look-ahead step's JSON from its fragments (:meth:`GameState._edge_json`) and its turn."""
-    return before + _json_str(turn_word(rel)) + ',"rel_heading":' + _json_float(round(rel, 4)) + after
 
 
 class GameState:
@@ -543,27 +473,9 @@ class GameState:
         return plan
 
     def _make_plan(self) -> LookaheadPlan:
-        g = self.graph
         goal = int(self.goal_near[self.pos])
-        path = g.shortest_path_idx(self.pos, goal)[: self.config.lookahead + 1]
-        steps, rels, jsons, heading = [], [], [], 0.0
-        for a, b in zip(path[:-1], path[1:]):
-            h, (vid, static) = self._edge_info(a, b)
-            in_goal = bool(self.in_goal[b])
-            before, after = self._edge_json(a, b)
-            after += "true}" if in_goal else "false}"
-            if steps:
-                rel = float(wrap_angle(h - heading))
-                rels.append(rel)
-                jsons.append("," + _step_json(before, rel, after))
-            else:
-                first_json = (before, after)
-            steps.append((h, vid, static, in_goal))
-            heading = h
-        if not steps:
-            first_json = ("", "")
-        head = '{"here":' + _JSON.encode(self._here()) + ',"steps":['
-        return LookaheadPlan(tuple(steps), tuple(rels), head, first_json, "".join(jsons) + "]}")
+        path = self.graph.shortest_path_idx(self.pos, goal)[: self.config.lookahead + 1]
+        return make_plan(self.scene, list(path), self.in_goal, self._here())
 
     def _here(self) -> dict:
         return {
@@ -572,40 +484,12 @@ class GameState:
             "distance_to_goal": round(float(self.goal_dist[self.pos]), 3),
         }
 
-    def _edge_json(self, a: int, b: int) -> tuple[str, str]:
-        """The JSON of the step a -> b around its turn and its ``in_goal`` value: ``'{"viewpoint":ID,"turn":'``
-        and ``',"stairs":...,"objects":[...],"in_goal":'`` (cached per scene)."""
-        cache = _EDGE_JSON.setdefault(self.graph, {})
-        hit = cache.get((a, b))
-        if hit is None:
-            _, (vid, static) = self._edge_info(a, b)
-            facts = _JSON.encode(static)[1:-1]  # the dict's items, without its braces
-            hit = cache[(a, b)] = ('{"viewpoint":' + _json_str(vid) + ',"turn":', "," + facts + ',"in_goal":')
-        return hit
-
-    def _edge_info(self, a: int, b: int) -> tuple[float, tuple[str, dict]]:
-        """Heading and the goal-independent facts of the step a -> b (cached per scene)."""
-        cache = _EDGE_CACHE.setdefault(self.graph, {})
-        hit = cache.get((a, b))
-        if hit is None:
-            g, scene = self.graph, self.scene
-            dz = float(g.positions[b, 2] - g.positions[a, 2])
-            vid = g.ids[b]
-            static = {
-                "stairs": "up" if dz > 1.0 else ("down" if dz < -1.0 else ""),
-                "distance": round(float(g.dist[a, b]), 3),
-                "room": scene.room_name(vid),
-                "objects": list(scene.room_objects(vid)),
-            }
-            hit = cache[(a, b)] = (float(g.heading[a, b]), (vid, static))
-        return hit
-
     def guide_path_text(self, steps: list[dict] | None = None) -> str:
         """The guide's look-ahead as JSON (a Text observation; see :meth:`lookahead_steps`)."""
         if steps is None:
             plan = self.lookahead_plan()
             return plan.text(plan.first_rel(self.heading) if plan.steps else None)
-        return _JSON.encode({"here": self._here(), "steps": steps})
+        return JSON.encode({"here": self._here(), "steps": steps})
 
     def action_name(self, a: int) -> str:
         if self.config.action_space == TURN:
@@ -646,13 +530,6 @@ class GameState:
 
 _PRINTABLE = frozenset(__import__("string").printable)
 #: ``json.dumps(..., separators=(",", ":"))`` without building an encoder at each call
-_JSON = json.JSONEncoder(separators=(",", ":"))
-_json_str = json.encoder.encode_basestring_ascii  # a str as json.dumps writes it (ensure_ascii)
-#: Per-house caches, keyed by the graph (weakly: they go with their house).
-#: graph -> {(a, b): (heading, (viewpoint id, goal-independent facts of the step a -> b))}
-_EDGE_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-#: graph -> {(a, b): the JSON fragments of the look-ahead step a -> b (GameState._edge_json)}
-_EDGE_JSON: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: graph -> {(viewpoint, max_degree): (max_degree, 4) absolute candidate geometry}
 _CAND_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: graph -> {(viewpoint, heading bucket): tags-by-direction text; viewpoint: its 12 headings' tags}

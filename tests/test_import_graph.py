@@ -19,11 +19,7 @@ MAX_LINES = 650
 
 #: Import cycles that are known and allowed for now, each as the set of its modules (a strongly
 #: connected component of the graph); any other cycle fails.
-ALLOWED_CYCLES: frozenset[frozenset[str]] = frozenset(
-    {
-        frozenset({"gameplay.env", "gameplay.navigator_env"}),  # issue #28: being removed
-    }
-)
+ALLOWED_CYCLES: frozenset[frozenset[str]] = frozenset()
 #: Modules still over :data:`MAX_LINES` lines (paths from the repository root), to be shrunk by their
 #: owners; a module not listed here fails when it grows past the limit.
 LONG_MODULES: frozenset[str] = frozenset()

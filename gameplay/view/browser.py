@@ -1,5 +1,5 @@
 """Driving the viewer in a headless Chromium (the system browser, through Playwright): the browser
-tests, the load-time measurement and the README's screenshots.
+tests, the load-time measurement and the screenshots of docs/viewer.md.
 
     python -m gameplay.view.browser SITE [--measure N] [--screenshots DIR] [--episode I]
 

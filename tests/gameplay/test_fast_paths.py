@@ -16,6 +16,7 @@ from gymnasium import spaces
 from pettingzoo.utils.wrappers import BaseWrapper
 
 from gameplay.env import env, raw_env
+from gameplay.lookahead import edge_info
 from gameplay.record import GoalMetrics, gameplay_metrics
 from gameplay.state import GameConfig, GameState, turn_word
 from gameplay.wrappers import FastAssertOutOfBounds, FastOrderEnforcing, in_space
@@ -61,7 +62,7 @@ def _reference_steps(st: GameState) -> list[dict]:
     path = g.shortest_path_idx(st.pos, int(st.goal_near[st.pos]))[: st.config.lookahead + 1]
     steps, heading = [], st.heading
     for a, b in zip(path[:-1], path[1:]):
-        h, static = st._edge_info(a, b)
+        h, static = edge_info(st.scene, a, b)
         rel = float(wrap_angle(h - heading))
         step = {"viewpoint": static[0], "turn": turn_word(rel), "rel_heading": round(rel, 4)}
         step.update(static[1])

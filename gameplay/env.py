@@ -98,7 +98,7 @@ class TerminateIllegal(wrappers.BaseWrapper):
             legal = isinstance(action, (int, np.integer)) and 0 <= action < len(mask) and mask[action]
             if not legal:
                 st = base.game
-                st._end(terminated=True)
+                st.end_illegal()
                 rec = st.record(base._seed)
                 for a in base.agents:
                     base.terminations[a] = True

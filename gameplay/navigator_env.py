@@ -253,7 +253,7 @@ class _Games:
                 if self.illegal_reward is None:
                     name = e.game.action_name(k) if k >= 0 else repr(a)
                     raise IllegalActionError(f"navigator: action {a!r} ({name}) is not legal here")
-                e.game._end(terminated=True)
+                e.game.end_illegal()
                 self.illegal[s] = a
                 self.rewards[s] += self.illegal_reward
                 continue

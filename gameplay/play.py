@@ -68,10 +68,14 @@ class BatchRunner:
         self.batch_size = batch_size
 
     def run(
-        self, episodes: Iterable[Episode], on_record: Callable[[Episode, EpisodeRecord], None] | None = None
+        self,
+        episodes: Iterable[Episode],
+        on_record: Callable[[Episode, EpisodeRecord], None] | None = None,
+        on_start: Callable[[Any, Episode], None] | None = None,
     ) -> list[EpisodeRecord]:
         """Play every (game, seed) episode; records come back in input order (and go to ``on_record``
-        as each episode ends)."""
+        as each episode ends). ``on_start(env, episode)`` runs right after each episode's reset, before
+        any policy sees it: a fixed-dialog evaluation sets ``env.game.dialog_text`` there."""
         todo = list(episodes)
         results: list[EpisodeRecord | None] = [None] * len(todo)
         nxt = 0
@@ -87,6 +91,8 @@ class BatchRunner:
             slot_job[slot] = nxt
             nxt += 1
             self.envs[slot].reset(seed=seed, options={"game": game})
+            if on_start is not None:
+                on_start(self.envs[slot], todo[slot_job[slot]])
             reset_policies(policies, [seed], [slot])
 
         patient = {a for a, p in policies.items() if getattr(p, "gathers_batch", False)}

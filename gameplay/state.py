@@ -413,6 +413,12 @@ class GameState:
         self.terminated, self.truncated = terminated, truncated
         self.phase = PHASE_DONE
 
+    def end_illegal(self) -> None:
+        """End the episode on an illegal navigator action (terminated; where a wrapper, such as
+        :class:`gameplay.env.TerminateIllegal` or ``navigator_env``'s ``illegal_reward``, plays an
+        illegal action as the end of the game instead of raising :class:`IllegalActionError`)."""
+        self._end(terminated=True)
+
     # ------------------------------------------------------------------ what agents see
     def relative_candidates(self) -> np.ndarray:
         """(max_degree, 4) float32: relative heading, relative elevation, distance (m), valid flag."""
@@ -529,7 +535,6 @@ class GameState:
 
 
 _PRINTABLE = frozenset(__import__("string").printable)
-#: ``json.dumps(..., separators=(",", ":"))`` without building an encoder at each call
 #: graph -> {(viewpoint, max_degree): (max_degree, 4) absolute candidate geometry}
 _CAND_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: graph -> {(viewpoint, heading bucket): tags-by-direction text; viewpoint: its 12 headings' tags}

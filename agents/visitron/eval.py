@@ -68,6 +68,19 @@ def load_scenes(
     return {s: cache[s] for s in scans}
 
 
+class _FixedDialog:
+    """The questioner of a static NDH evaluation: the dialog is the instance's, so a question is an error."""
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        """Nothing to reset."""
+
+    def act(self, observations: Sequence[Any], infos: Sequence[Any], slots: Sequence[int]) -> list[str]:
+        raise RuntimeError(
+            "the navigator asked a question; static NDH evaluation has a fixed dialog "
+            "(use a navigator that does not ask)"
+        )
+
+
 def rollout(
     policy: Any,
     instances: Sequence[NDHInstance],
@@ -77,64 +90,41 @@ def rollout(
     batch_size: int = 32,
     features: Any = None,
 ) -> list[dict]:
-    """Play ``policy`` on each instance in the env, ``batch_size`` at a time; leaderboard predictions."""
+    """Play ``policy`` on each instance in the env (:class:`gameplay.play.BatchRunner`, ``batch_size``
+    at a time, each episode seeded with its ``inst_idx`` and given its fixed dialog); leaderboard
+    predictions."""
     from agents.visitron.data import dialog_text
     from gameplay.env import raw_env
+    from gameplay.play import BatchRunner
     from scenarios.features import SemanticFeatures
 
     games = instance_games(instances)
     gs = GameSet(spec="ndh-instances", scenes={g.scan: scenes[g.scan] for g in games}, games=games)
     features = features if features is not None else SemanticFeatures(gs.scenes)
-    n_env = max(1, min(batch_size, len(games)))
-    envs = [
-        raw_env(games=gs, features=features, mode="general", action_space=action_space, max_steps=max_steps)
-        for _ in range(n_env)
-    ]
     dialogs = [dialog_text(i.dialog) for i in instances]
-    preds: list[dict | None] = [None] * len(games)
-    job: list[int | None] = [None] * n_env
-    nxt = 0
 
-    def start(s: int) -> None:
-        nonlocal nxt
-        if nxt >= len(games):
-            job[s] = None
-            return
-        k, nxt = nxt, nxt + 1
-        job[s] = k
-        e = envs[s]
-        e.reset(seed=instances[k].inst_idx, options={"game": k})
-        e.game.dialog_text = dialogs[k]
-        policy.reset([instances[k].inst_idx], [s])
+    def make_env() -> Any:
+        return raw_env(
+            games=gs, features=features, mode="general", action_space=action_space, max_steps=max_steps
+        )
 
-    policy.reset([])
-    for s in range(n_env):
-        start(s)
-    while any(j is not None for j in job):
-        live = [s for s in range(n_env) if job[s] is not None]
-        for s in live:
-            if envs[s].agent_selection != "navigator":
-                raise RuntimeError(
-                    f"instance {instances[job[s]].inst_idx}: the navigator asked a question; static NDH "
-                    "evaluation has a fixed dialog (use a navigator that does not ask)"
-                )
-        obs = [envs[s].observe("navigator") for s in live]
-        infos = [envs[s].infos["navigator"] for s in live]
-        actions = policy.act(obs, infos, live)
-        for s, a in zip(live, actions):
-            e = envs[s]
-            e.step(int(a))
-            if e.game.done:
-                k = job[s]
-                st = e.game
-                g = st.graph
-                traj = []
-                for t, vi in enumerate(st.trajectory):
-                    h = float(g.heading[st.trajectory[t - 1], vi]) if t else float(games[k].start_heading)
-                    traj.append([g.ids[vi], round(h, 6), 0.0])
-                preds[k] = {"inst_idx": instances[k].inst_idx, "trajectory": traj}
-                start(s)
-    return preds  # type: ignore[return-value]
+    def fixed_dialog(env: Any, episode: tuple[int, int]) -> None:
+        env.game.dialog_text = dialogs[episode[0]]
+
+    runner = BatchRunner(
+        make_env, {"navigator": policy, "questioner": _FixedDialog()}, max(1, min(batch_size, len(games)))
+    )
+    records = runner.run([(k, i.inst_idx) for k, i in enumerate(instances)], on_start=fixed_dialog)
+    preds = []
+    for k, rec in enumerate(records):
+        g = gs.scenes[games[k].scan].graph
+        idx = [g.idx(v) for v in rec.trajectory]
+        traj = [
+            [v, round(float(g.heading[idx[t - 1], idx[t]]) if t else float(games[k].start_heading), 6), 0.0]
+            for t, v in enumerate(rec.trajectory)
+        ]
+        preds.append({"inst_idx": instances[k].inst_idx, "trajectory": traj})
+    return preds
 
 
 def evaluate(

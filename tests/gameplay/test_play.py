@@ -43,3 +43,28 @@ def test_a_patient_guide_is_asked_in_bigger_batches_with_the_same_records():
     env = raw_env(games=GAMES, mode="general", max_steps=20)
     g, seed = episodes[4]
     assert play_episode(env, lineup, seed, g).to_json() == gathered[4].to_json()
+
+
+def test_on_start_sees_each_episode_after_its_reset_before_any_policy():
+    lineup = make_lineup("follower", "template", "template", "never")
+    seen = []
+
+    def fixed_dialog(env, episode):
+        assert env.game.steps == 0 and env.game.game is GAMES.games[episode[0]]
+        env.game.dialog_text = f"guide: go to game {episode[0]}"
+        seen.append(episode)
+
+    class _Reads:  # the follower, checking that every observation already holds the fixed dialog
+        def reset(self, seeds, slots=None):
+            lineup["navigator"].reset(seeds, slots)
+
+        def act(self, observations, infos=None, slots=None):
+            assert all(o["dialog"].startswith("guide: go to game") for o in observations)
+            return lineup["navigator"].act(observations, infos, slots)
+
+    episodes = [(k % len(GAMES), k) for k in range(5)]
+    runner = BatchRunner(
+        lambda: raw_env(games=GAMES, mode="general", max_steps=6), {**lineup, "navigator": _Reads()}, 2
+    )
+    records = runner.run(episodes, on_start=fixed_dialog)
+    assert sorted(seen) == sorted(episodes) and len(records) == 5

@@ -250,6 +250,33 @@ def test_eval_predictions_score_the_same(tok, tmp_path, data_dir, capsys):
         assert {"gp", "spl", "sr", "ndtw"} <= set(printed)
 
 
+def test_rollout_plays_each_instance_with_its_dialog_whatever_the_batch(tok, data_dir):
+    from agents.visitron.eval import load_scenes, rollout
+    from agents.visitron.policy import VisitronNavigatorPolicy
+    from scenarios.datasets import read_ndh
+
+    insts = read_ndh(data_dir / "ndh" / "val_seen.json")[:9]
+    scenes = load_scenes(data_dir, [i.scan for i in insts])
+    model = _model(tok)
+    play = [
+        rollout(VisitronNavigatorPolicy(model=model, tokenizer=tok, sample=True), insts, scenes, batch_size=b)
+        for b in (1, 4)
+    ]
+    assert play[0] == play[1]  # each episode is seeded by its instance, not by its slot
+    for inst, pred in zip(insts, play[0]):
+        assert pred["inst_idx"] == inst.inst_idx and pred["trajectory"][0][0] == inst.start_pano
+
+    class Asks:
+        def reset(self, seeds, slots=None):
+            pass
+
+        def act(self, observations, infos=None, slots=None):
+            return [1] * len(observations)  # ASK
+
+    with pytest.raises(RuntimeError, match="fixed dialog"):
+        rollout(Asks(), insts[:2], scenes)
+
+
 def test_train_command_runs_validates_and_resumes(tmp_path, data_dir):
     from agents.visitron.train import NavigatorTrainConfig, train
 

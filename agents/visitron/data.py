@@ -274,6 +274,7 @@ class Simulator:
         self.scenes = dict(scenes)
         self.features = features if features is not None else SemanticFeatures(self.scenes)
         self._configs: dict[tuple[str, str], GameConfig] = {}
+        self._observers: dict[str, Any] = {}  # action space -> Observer
 
     def config(self, scan: str, action_space: str) -> GameConfig:
         key = (scan, action_space)
@@ -297,16 +298,15 @@ class Simulator:
         return GameState(scene, game, self.config(ex.scan, action_space), self.features)
 
     def observe(self, st: GameState) -> dict[str, Any]:
-        """The navigator observation the env gives (without the ``tags`` text, see :meth:`tags`)."""
-        return {
-            "observation": self.features.views(st.game.scan, st.viewpoint),
-            "candidates": st.relative_candidates(),
-            "state": np.array([st.steps, st.turns, st.heading, st.elevation], dtype=np.float32),
-            "target": st.game.target,
-            "dialog": st.dialog_text,
-            "action_mask": st.action_mask(),
-            "action_space": st.config.action_space,
-        }
+        """The navigator observation the env gives: :class:`gameplay.observe.Observer`'s, the same
+        code the env and BatchRunner observe with (arrays read-only and memoised per place)."""
+        space = st.config.action_space
+        observer = self._observers.get(space)
+        if observer is None:
+            from gameplay.observe import Observer
+
+            observer = self._observers[space] = Observer(self.features, GameConfig(action_space=space))
+        return observer.observe(st, "navigator")
 
 
 def teacher_toward(st: GameState, nxt: int) -> int:

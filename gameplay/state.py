@@ -266,6 +266,28 @@ class GameState:
             a = self._oracle[key] = self._compute_oracle_action()
         return a
 
+    def action_toward(self, nxt: int) -> int:
+        """The navigator action that brings it toward node ``nxt``, a neighbour or its own node (STOP):
+        what teacher forcing of a fixed path (NDH, R2R) plays. In viewpoint selection it is the move to
+        ``nxt`` (:meth:`oracle_action` when ``nxt`` is the next hop to the goal); turn-based, FORWARD
+        once ``nxt`` is the forward target, else a look up or down to level the view, else the turn
+        toward it."""
+        g = self.graph
+        viewpoint = self.config.action_space == VIEWPOINT
+        if nxt == self.pos:
+            return STOP if viewpoint else T_STOP
+        if viewpoint:
+            k = np.flatnonzero(self.candidates() == nxt)
+            if len(k) == 0:
+                raise ValueError(f"{self.game.game_id}: {g.ids[nxt]} is not a neighbour of {self.viewpoint}")
+            return 2 + int(k[0])
+        rel = float(wrap_angle(float(g.heading[self.pos, nxt]) - self.heading))
+        if self.forward_target() == nxt:
+            return T_FORWARD
+        if abs(self.elevation) > 1e-6 and abs(rel) <= FORWARD_CONE:
+            return T_DOWN if self.elevation > 0 else T_UP
+        return T_RIGHT if rel > 0 else T_LEFT
+
     def _compute_oracle_action(self) -> int:
         g, cfg = self.graph, self.config
         if self.in_goal[self.pos] or self.goal_dist[self.pos] < 1e-9:

@@ -32,20 +32,11 @@ from agents.visitron.features import (
 )
 from agents.visitron.model import VisitronConfig
 from gameplay.state import (
-    FORWARD_CONE,
-    STOP,
-    T_DOWN,
-    T_FORWARD,
-    T_LEFT,
-    T_RIGHT,
-    T_STOP,
-    T_UP,
     GameConfig,
     GameState,
 )
 from scenarios.datasets import NDHInstance, R2RPath
 from scenarios.errors import ScenarioError
-from scenarios.graph import wrap_angle
 from scenarios.scene import DialogTurn, Game, Scene
 from scenarios.sets import GameSet, load_game_set
 
@@ -310,23 +301,12 @@ class Simulator:
 
 
 def teacher_toward(st: GameState, nxt: int) -> int:
-    """The action that brings the navigator toward neighbour ``nxt`` (its own viewpoint: STOP), mirroring
-    :meth:`GameState.oracle_action` for an arbitrary next node."""
-    g = st.graph
-    viewpoint = st.config.action_space == "viewpoint"
-    if nxt == st.pos:
-        return STOP if viewpoint else T_STOP
-    if viewpoint:
-        k = np.flatnonzero(st.candidates() == nxt)
-        if len(k) == 0:
-            raise ScenarioError(f"{st.game.game_id}: {g.ids[nxt]} is not a neighbour of {st.viewpoint}")
-        return 2 + int(k[0])
-    rel = float(wrap_angle(float(g.heading[st.pos, nxt]) - st.heading))
-    if st.forward_target() == nxt:
-        return T_FORWARD
-    if abs(st.elevation) > 1e-6 and abs(rel) <= FORWARD_CONE:
-        return T_DOWN if st.elevation > 0 else T_UP
-    return T_RIGHT if rel > 0 else T_LEFT
+    """The action toward neighbour ``nxt`` (its own viewpoint: STOP): :meth:`GameState.action_toward`,
+    as a ScenarioError when ``nxt`` is not a neighbour."""
+    try:
+        return st.action_toward(nxt)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def dedup_path(path: Sequence[str]) -> list[str]:

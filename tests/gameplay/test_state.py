@@ -217,3 +217,29 @@ def test_config_validation():
         GameConfig(action_space="teleport")
     with pytest.raises(ValueError, match="lookahead"):
         GameConfig(lookahead=0)
+
+
+def test_action_toward_the_next_hop_is_the_oracle_in_viewpoint_selection():
+    st = new(max_steps=80)
+    while not st.done:
+        hop = int(st.graph.next_hop[st.pos, st.goal_near[st.pos]]) if not st.in_goal[st.pos] else st.pos
+        assert st.action_toward(hop) == st.oracle_action()
+        st.apply(st.oracle_action())
+    with pytest.raises(ValueError, match="not a neighbour"):
+        new().action_toward(4)  # e is not next to a
+
+
+@pytest.mark.parametrize("turns", [0, 2, 5, 9])
+def test_action_toward_reaches_every_neighbour_turn_based(turns):
+    g = line_house().graph
+    for a in range(len(g)):
+        for b in map(int, g.adj[a]):
+            st = new(action_space="turn", max_steps=80)
+            st.pos, st.heading = a, (turns * math.pi / 6) % (2 * math.pi)
+            for _ in range(14):  # at most 6 turns, 1 level, 1 forward
+                act = st.action_toward(b)
+                st.apply(act)
+                if act == T_FORWARD:
+                    break
+            assert st.pos == b, (g.ids[a], g.ids[b], turns)
+    assert new(action_space="turn").action_toward(0) == T_STOP

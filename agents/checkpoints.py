@@ -9,7 +9,7 @@ loads as the checkpoint the trainer chose, and the folders inside it stay addres
 kind          trained by                               ``DIR`` is
 ============  =======================================  ==========================================
 navigator     ``gameplay train navigator``, ``gameplay  ``DIR/best`` (best validation GP), else
-              train gameplay``                          ``DIR/last``
+              train finetune``                          ``DIR/last``
 encoder       ``gameplay train pretrain``               ``DIR/encoder`` (the last step)
 asker         ``gameplay train asker``                  ``DIR`` itself (the epoch of lowest
                                                         validation loss)
@@ -49,7 +49,7 @@ KINDS: dict[str, CheckpointKind] = {
         "VISITRON navigator",
         ("config.json", "model.safetensors"),
         ("best", "last"),
-        "gameplay train navigator`, `gameplay train dagger` or `gameplay train gameplay",
+        "gameplay train navigator`, `gameplay train dagger` or `gameplay train finetune",
     ),
     "encoder": CheckpointKind(
         "pre-trained encoder (BERT)", ("config.json",), ("encoder",), "gameplay train pretrain"

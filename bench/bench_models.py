@@ -63,7 +63,7 @@ def _padded(batch: dict, n: int) -> dict:
 
 
 def _navigator_recipe(run_dir: str) -> dict:
-    """The shipped navigator recipe's run (``navigator-gameplay-tiny.yaml``, trained beforehand into
+    """The shipped navigator recipe's run (``dagger-tiny.yaml``, trained beforehand into
     ``run_dir``): minutes to 90% of the follower's validation GP, rounds done, precision."""
     path = Path(run_dir) / "summary.json"
     if not path.is_file():

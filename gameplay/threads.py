@@ -2,7 +2,7 @@
 
 Torch uses one thread per core by default. That is right for one job alone, but two processes sharing
 2 cores then run 4 busy threads and each goes several times slower (a tournament beside a training
-run: about 5 times, `docs/joint-finetuning.md`). ``--threads 1`` gives each process one core.
+run: about 5 times, `docs/finetune.md`). ``--threads 1`` gives each process one core.
 """
 
 from __future__ import annotations

@@ -227,7 +227,7 @@ class OracleAsk(_Stateless):
 _LEARNED_HELP = "the learned asking head needs torch and a checkpoint; train one with `gameplay train asker`"
 _RL_HELP = (
     "the RL ask logit needs torch and a navigator fine-tuned with it; train one with "
-    "`gameplay train gameplay --navigator DIR --out RUN --set learn_asking=true`"
+    "`gameplay train finetune --navigator DIR --out RUN --set learn_asking=true`"
 )
 
 
@@ -283,7 +283,7 @@ class LearnedAsk(_CheckpointAsk):
 
 
 class RLAsk(_CheckpointAsk):
-    """The ask logit trained jointly with the navigator by ``gameplay train gameplay`` with
+    """The ask logit trained jointly with the navigator by ``gameplay train finetune`` with
     ``learn_asking: true``: ``"DIR[:THRESHOLD]"`` (DIR the run or its checkpoint; asks when
     sigmoid(logit) > THRESHOLD, default 0.5). Delegates to ``agents.asking.rl.RLAsker`` (torch)."""
 

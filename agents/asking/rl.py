@@ -1,6 +1,6 @@
 """The RL ask logit as an asking policy: ``--asking rl:DIR[:THRESHOLD]``.
 
-``gameplay train gameplay`` with ``learn_asking: true`` (:mod:`agents.finetune`) trains, jointly with
+``gameplay train finetune`` with ``learn_asking: true`` (:mod:`agents.finetune`) trains, jointly with
 the navigator, a linear ask logit on the navigator's attended decoder state ``h~`` (and, with
 ``ask_timing`` / ``ask_uncertainty``, the dialog clock / the navigator's move entropy, as
 :class:`agents.asking.head.HeadInputs` assembles them) and saves it beside the navigator as
@@ -29,7 +29,7 @@ from scenarios.errors import ScenarioError
 
 __all__ = ["RLAsker", "RLAskerError", "HEADS_FILE"]
 
-_TRAIN = "train one with `gameplay train gameplay --navigator DIR --out RUN --set learn_asking=true`"
+_TRAIN = "train one with `gameplay train finetune --navigator DIR --out RUN --set learn_asking=true`"
 
 
 class RLAskerError(ScenarioError):
@@ -71,7 +71,7 @@ def _load_logit(folder: Path, spec: str) -> tuple[_Logit, HeadInputs]:
 class RLAsker(LearnedAsker):
     """Asks when the RL ask logit's probability is strictly above ``threshold``.
 
-    Implements :class:`gameplay.policy.AskingPolicy`; ``checkpoint`` is a ``gameplay train gameplay``
+    Implements :class:`gameplay.policy.AskingPolicy`; ``checkpoint`` is a ``gameplay train finetune``
     run (its ``best/``, else ``last/``) or one of its checkpoint folders. The navigator check and the
     probabilities are :class:`LearnedAsker`'s, against the navigator saved beside the logit.
     """

@@ -8,7 +8,7 @@
 # About 5 minutes on one core.
 # The shipped asking head is now asker-search-tiny.yaml (policy search, no labels), chosen over this one
 # on the validation houses.
-#   gameplay train asker --config agents/configs/asker-gameplay-tiny.yaml --navigator runs/dg2-s0 --data ../shared/data --out runs/asker-dg2-s0
+#   gameplay train asker --config agents/configs/asker-finetune-tiny.yaml --navigator runs/dg2-s0 --data ../shared/data --out runs/asker-dg2-s0
 navigator: ""
 human: true
 human_weight: 0.0

@@ -1,4 +1,4 @@
-"""What the trainer of ``gameplay train gameplay`` (:mod:`agents.finetune.train`) and its rollout
+"""What the trainer of ``gameplay train finetune`` (:mod:`agents.finetune.train`) and its rollout
 workers (:mod:`agents.finetune.collect`) both build from a
 :class:`~agents.finetune.config.GameplayTrainConfig`: the shaped reward terms, the games, the partners
 (the co-trained ones wrapped to learn) and the value/ask heads saved beside a fine-tuned navigator.

@@ -1,4 +1,4 @@
-"""Collecting the training episodes of ``gameplay train gameplay``: in this process, or on Ray rollout workers.
+"""Collecting the training episodes of ``gameplay train finetune``: in this process, or on Ray rollout workers.
 
 An update's batch of episodes, each ``(game index, env seed, sample seed)``, is cut into
 ``rollout_workers`` contiguous chunks (:func:`chunks`; 0 workers: the batch is one chunk).

@@ -1,4 +1,4 @@
-"""The configuration of ``gameplay train gameplay`` (:class:`GameplayTrainConfig`) and its fixed
+"""The configuration of ``gameplay train finetune`` (:class:`GameplayTrainConfig`) and its fixed
 choices, apart from the trainer (:mod:`agents.finetune.train`), the collectors
 (:mod:`agents.finetune.collect`) and the losses (:mod:`agents.finetune.losses`), which all read it: it
 imports none of them. The trainer's module docstring says what the settings do.
@@ -23,7 +23,7 @@ ROLES = ("guide", "questioner")
 
 @dataclass
 class GameplayTrainConfig:
-    """Joint fine-tuning of the navigator in game-play (``gameplay train gameplay``)."""
+    """Joint fine-tuning of the navigator in game-play (``gameplay train finetune``)."""
 
     train_games: str = "procedural:40:11"
     "game-set spec of the training games"

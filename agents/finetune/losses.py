@@ -1,4 +1,4 @@
-"""The losses of ``gameplay train gameplay``: A2C, PPO (clipped surrogate on GAE(lambda) advantages) and
+"""The losses of ``gameplay train finetune``: A2C, PPO (clipped surrogate on GAE(lambda) advantages) and
 REINFORCE for co-trained seq2seq partners.
 
 - :func:`a2c_loss`: one step over a batch of episodes played with ``keep="graph"``: discounted returns,

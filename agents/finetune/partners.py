@@ -1,4 +1,4 @@
-"""Seq2seq partners that learn in game-play: ``train_guide`` / ``train_questioner`` of ``gameplay train gameplay``.
+"""Seq2seq partners that learn in game-play: ``train_guide`` / ``train_questioner`` of ``gameplay train finetune``.
 
 A :class:`LearnablePartner` wraps a :class:`~agents.seq2seq.policy.Seq2SeqPolicy` (guide or questioner).
 While ``sampling`` (training episodes) it draws each utterance token by token from the model's own

@@ -1,4 +1,4 @@
-"""``gameplay train gameplay``: fine-tune a VISITRON navigator by playing the game with pretrained partners.
+"""``gameplay train finetune``: fine-tune a VISITRON navigator by playing the game with pretrained partners.
 
 Episodes are played in lockstep on bare :class:`gameplay.state.GameState` games (one per slot) with a
 pretrained guide and questioner (called batched each round); the navigator samples its moves. The
@@ -16,7 +16,7 @@ decoder's attended state ``h~``) are trained.
   once inside the radius, stopping is worth at least as much as the progress still to be had.
 - ``-no_stop_penalty`` when the episode ends without STOP (truncated at ``max_steps``, or by
   ``max_turns``). It makes walking to the limit the worst ending, so the navigator has a reason to
-  stop at all; it is kept small against the progress term (1.0 in ``gameplay-ppo-tiny.yaml``), else
+  stop at all; it is kept small against the progress term (1.0 in ``finetune-ppo-tiny.yaml``), else
   stopping at the start (no progress, no penalty) beats trying. Default 0, the earlier runs' reward.
 - ``-question_cost`` per question (the env's ``GameConfig.question_cost``).
 
@@ -518,12 +518,12 @@ def train(
 
 
 def main(args: argparse.Namespace) -> int:
-    """The ``gameplay train gameplay`` command."""
+    """The ``gameplay train finetune`` command."""
     if getattr(args, "show_config", False):
         print(describe_config(GameplayTrainConfig))
         return 0
     if not getattr(args, "out", None) or not getattr(args, "navigator", None):
-        print("gameplay train gameplay: --navigator DIR and --out DIR are required", file=sys.stderr)
+        print("gameplay train finetune: --navigator DIR and --out DIR are required", file=sys.stderr)
         return 2
     cfg = load_config(GameplayTrainConfig, args.config, getattr(args, "overrides", None))
     nav = str(args.navigator)

@@ -43,7 +43,7 @@ R2R_FILES = ("r2r/R2R_train.json", "r2r/R2R_val_seen.json")
 #: R2R paths scored for BLEU (the first of the held-out houses' paths, in file order).
 R2R_MAX_PATHS = 300
 LOOKAHEAD = 5
-#: The navigator trainer's NDH house split (agents/configs/navigator-gameplay-tiny.yaml).
+#: The navigator trainer's NDH house split (agents/configs/dagger-tiny.yaml).
 SPLIT = {"ndh": NDH_FILE, "test_fraction": 0.33, "val_fraction": 0.15, "seed": 0}
 METRICS = ("gp", "sr", "questions")
 

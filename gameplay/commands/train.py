@@ -9,6 +9,7 @@ with their docs and defaults), and ``--set key=value`` overrides single fields.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from gameplay.policy import _load
 from gameplay.threads import THREADS_HELP, limit_threads
@@ -21,9 +22,12 @@ TRAINERS = {
     "guide": "agents.seq2seq.train:main_guide",
     "guide-listener": "agents.seq2seq.listener_train:main",
     "questioner": "agents.seq2seq.train:main_questioner",
-    "gameplay": "agents.finetune.train:main",
+    "finetune": "agents.finetune.train:main",
     "dagger": "agents.dagger.train:main",
 }
+#: Old names of trainers, still accepted for a release (each trainer has one name: its package, CLI
+#: subcommand, config files and docs page).
+ALIASES = {"gameplay": "finetune"}
 EVALUATORS = {
     "navigator": "agents.visitron.eval:main",
     "asker": "agents.asking.eval:evaluate_main",
@@ -34,7 +38,7 @@ EVALUATORS = {
 
 def register(sub: argparse._SubParsersAction) -> None:
     t = sub.add_parser("train", help="train a model: " + ", ".join(TRAINERS))
-    t.add_argument("kind", choices=sorted(TRAINERS))
+    t.add_argument("kind", choices=sorted([*TRAINERS, *ALIASES]))
     t.add_argument("--config", help="YAML config (see agents/configs/*-tiny.yaml)")
     t.add_argument("--data", default=None, help="data directory (laid out as ../shared/data)")
     t.add_argument("--out", help="output directory: checkpoints, logs; a rerun resumes from it")
@@ -89,6 +93,13 @@ def _dispatch(table: dict[str, str], threads: bool = False):
     def run(args: argparse.Namespace) -> int:
         if threads:
             limit_threads(args.threads)
+        if args.kind in ALIASES and args.kind not in table:
+            new = ALIASES[args.kind]
+            print(
+                f"gameplay {args.command} {args.kind}: renamed {new}; the old name goes in a later release",
+                file=sys.stderr,
+            )
+            args.kind = new
         return int(_load(table[args.kind], f"{args.command} {args.kind}")(args) or 0)
 
     return run

@@ -61,7 +61,7 @@ def test_the_wrong_kind_says_what_the_folder_holds(tmp_path):
         (["train", "pretrain", "--set", "iters=abc", "--out", "{tmp}/o"], "iters"),
         (["train", "guide", "--set", "lr_schedule=wobbly", "--out", "{tmp}/o"], "lr_schedule"),
         (["train", "asker", "--navigator", "{tmp}/guide", "--out", "{tmp}/o"], "seq2seq"),
-        (["train", "gameplay", "--navigator", "{tmp}/empty", "--out", "{tmp}/o"], "empty"),
+        (["train", "finetune", "--navigator", "{tmp}/empty", "--out", "{tmp}/o"], "empty"),
         (["eval", "navigator", "--checkpoint", "{tmp}/guide", "--ndh", "x.json"], "seq2seq"),
         (["eval", "guide", "--checkpoint", "{tmp}/empty", "--ndh", "x.json"], "empty"),
         (["eval", "questioner", "--checkpoint", "{tmp}/guide", "--ndh", "x.json"], "seq2seq_config.json"),

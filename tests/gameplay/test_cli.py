@@ -98,3 +98,13 @@ def test_a_person_plays_the_guide_from_the_terminal(tmp_path):
     summary = json.loads(proc.stdout[proc.stdout.rindex("{") :])  # after the last prompt
     assert summary["episodes"] == 1 and summary["questions"] >= 1
     assert "you are the guide" in proc.stdout and "The next steps of the shortest path" in proc.stdout
+
+
+def test_an_old_trainer_name_still_runs_and_says_its_new_name(capsys):
+    from gameplay.cli import main
+
+    assert main(["train", "gameplay", "--show-config"]) == 0
+    out, err = capsys.readouterr()
+    assert "renamed finetune" in err and "learn_asking" in out
+    assert main(["train", "finetune", "--show-config"]) == 0
+    assert "renamed" not in capsys.readouterr().err

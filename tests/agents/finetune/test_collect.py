@@ -211,7 +211,7 @@ def test_bad_rollout_settings_are_one_line_errors(tmp_path, capsys, settings, wo
     from gameplay.cli import main as cli
 
     out = tmp_path / "bad"
-    argv = ["train", "gameplay", "--navigator", str(tmp_path / "nav"), "--out", str(out)]
+    argv = ["train", "finetune", "--navigator", str(tmp_path / "nav"), "--out", str(out)]
     assert cli(argv + sum((["--set", s] for s in settings), [])) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err, err
@@ -224,7 +224,7 @@ def test_ray_backend_without_ray_is_a_one_line_error(tmp_path, capsys, monkeypat
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray fails as where it is not installed
     out = tmp_path / "noray"
     sets = ["--set", "rollout_backend=ray", "--set", "algorithm=ppo", "--set", "rollout_workers=2"]
-    assert cli(["train", "gameplay", "--navigator", str(tmp_path / "nav"), "--out", str(out), *sets]) == 2
+    assert cli(["train", "finetune", "--navigator", str(tmp_path / "nav"), "--out", str(out), *sets]) == 2
     err = capsys.readouterr().err.strip()
     assert "rollout_backend: ray needs ray" in err and "pip install" in err and "\n" not in err, err
     assert not out.exists()

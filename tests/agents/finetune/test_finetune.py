@@ -118,7 +118,7 @@ def test_rl_ask_logit_plays_as_an_asking_policy(navigator, tiny_dims, tmp_path, 
     run = tmp_path / "rl"
     sets = ["learn_asking=true", "iters=2", "batch_size=4", "eval_every=2", "max_steps=6", "threads=1"]
     sets += ["train_games=procedural:1:7", "eval_games=procedural:1:7"]
-    assert cli(["train", "gameplay", "--navigator", str(navigator), "--out", str(run), "--guide", "template"] + sum((["--set", s] for s in sets), [])) == 0  # fmt: skip
+    assert cli(["train", "finetune", "--navigator", str(navigator), "--out", str(run), "--guide", "template"] + sum((["--set", s] for s in sets), [])) == 0  # fmt: skip
     questions = {}
     for spec in (f"rl:{run}:0.0", f"rl:{run}:1.0", f"rl:{run}:0.0,budget=1"):
         lineup = make_lineup(f"visitron:{run}", asking=spec)
@@ -239,7 +239,7 @@ def test_bad_config_values_are_one_line_errors(tmp_path, capsys, setting, words)
     out = tmp_path / "bad"
     argv = [
         "train",
-        "gameplay",
+        "finetune",
         "--navigator",
         str(tmp_path / "nav"),
         "--out",
@@ -262,9 +262,9 @@ def test_shipped_configs_load_and_pass_the_checks():
 
     configs = Path(__file__).resolve().parents[3] / "agents" / "configs"
     names = {"guide": "template", "questioner": "template"}
-    tiny = load_config(GameplayTrainConfig, configs / "gameplay-tiny.yaml")
-    ppo = load_config(GameplayTrainConfig, configs / "gameplay-ppo-tiny.yaml")
-    ask = load_config(GameplayTrainConfig, configs / "gameplay-ask-tiny.yaml")
+    tiny = load_config(GameplayTrainConfig, configs / "finetune-tiny.yaml")
+    ppo = load_config(GameplayTrainConfig, configs / "finetune-ppo-tiny.yaml")
+    ask = load_config(GameplayTrainConfig, configs / "finetune-ask-tiny.yaml")
     for cfg in (tiny, ppo, ask):
         _check(cfg, names)
     # the asking recipe is the PPO recipe with the RL ask logit (clock and entropy inputs), template guide
@@ -277,7 +277,7 @@ def test_shipped_configs_load_and_pass_the_checks():
     same = {k: v for k, v in vars(ppo).items() if k not in ("mode", "learn_asking", "ask_timing", "ask_uncertainty",
             "question_cost", "heads_lr", "time_limit_min", "guide")}  # fmt: skip
     assert same == {k: v for k, v in vars(ask).items() if k in same}
-    # gameplay-tiny.yaml (the published A2C runs) keeps the env's own reward
+    # finetune-tiny.yaml (the published A2C runs) keeps the env's own reward
     assert (tiny.algorithm, tiny.no_stop_penalty, tiny.success_reward) == ("a2c", 0.0, 3.0)
     assert (ppo.algorithm, ppo.no_stop_penalty) == ("ppo", 1.0)
 
@@ -290,7 +290,7 @@ def test_the_default_guide_is_the_seq2seq_guide_and_says_how_to_train_it(
 
     assert GameplayTrainConfig().guide == "seq2seq:runs/guide-tiny"
     monkeypatch.chdir(tmp_path)  # no runs/guide-tiny here
-    assert cli(["train", "gameplay", "--navigator", str(navigator), "--out", str(tmp_path / "o")]) == 2
+    assert cli(["train", "finetune", "--navigator", str(navigator), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "seq2seq:runs/guide-tiny" in err and "guide-tiny.yaml" in err
     assert not (tmp_path / "o").exists()  # refused before any work

@@ -2,10 +2,10 @@
 # game-play navigator (runs/dg2-s0) with the template guide in general mode, where the navigator samples
 # ask / navigate from an RL ask logit that reads its attended state h~, the dialog clock (steps since the
 # last exchange, questions so far, steps taken) and the entropy and top probability of its moves; each
-# question costs question_cost. The measured sweep (docs/joint-finetuning.md) varies question_cost on
+# question costs question_cost. The measured sweep (docs/finetune.md) varies question_cost on
 # this config; at 2.0 it asked 4.8 questions per test episode for GP 27.3 against every:4's 26.8 with 6.1.
 # About 8 minutes (6 of updates plus the evaluations).
-#   gameplay train gameplay --config agents/configs/gameplay-ask-tiny.yaml --navigator runs/dg2-s0 \
+#   gameplay train finetune --config agents/configs/finetune-ask-tiny.yaml --navigator runs/dg2-s0 \
 #       --data ../shared/data --out runs/askt2-dg2-s0               # --set question_cost=C for the sweep
 #   gameplay play --navigator visitron:runs/askt2-dg2-s0/last --asking rl:runs/askt2-dg2-s0/last --mode general ...
 train_games: cvdn:1pXnuDYAj8r,29hnd4uzFmX,2n8kARJN3HM,5LpN3gDmAk7,5q7pvUzZiYa,82sE5b5pLXE,B6ByNegPMKs,D7G3Y4RVNrH,D7N2EKCX4Sj,E9uDoFAP3SH,HxpKQynjfin,JeFG25nYj2p,JmbYfDe2QKZ,PX4nDJXEHrG,Uxmj2M2itWa,V2XKFyX4ASd,VFuaQ6m2Qom,VLzqgDo317F,VVfe2KiqLaN,VzqfbhrpDEA,XcA2TqTSSAj,ZMojNkEp431,ac26ZMwG7aT,b8cTxDM8gDG,cV4RVeZvu5T,e9zR4mvMWw7,gTV8FGcVJC9,jh4fc5c5qoQ,kEZ7cmS4wCh,mJXqzFtmKg4,p5wJjkQkbXX,pRbA3pwrgk9,r1Q1Z4BcV1o,r47D5H71a5s,s8pcmisQ38h,sT4fr6TAbpF,ur6pFq6Qu1A,vyrNrziPKCB

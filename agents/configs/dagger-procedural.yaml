@@ -1,6 +1,6 @@
 # VISITRON navigator trained inside game-play by DAgger on procedural houses alone (no data directory).
 # At most 8 minutes on 2 CPU cores.
-#   gameplay train dagger --config agents/configs/navigator-gameplay-procedural.yaml --out runs/nav-gameplay-proc
+#   gameplay train dagger --config agents/configs/dagger-procedural.yaml --out runs/nav-gameplay-proc
 action_space: viewpoint
 init: random
 hidden_size: 128

@@ -1,14 +1,14 @@
 # Joint fine-tuning in game-play, tiny, PPO with the success-oriented reward (issue 17), on real houses:
-# the game-play navigator (navigator-gameplay-tiny.yaml, runs/dg2-s0) plays regular every-4 game-play on
+# the game-play navigator (dagger-tiny.yaml, runs/dg2-s0) plays regular every-4 game-play on
 # the CVDN games of its 38 training houses with the seq2seq guide trained on human NDH answers (the
 # default guide, guide-tiny.yaml: runs/guide-tiny); PPO (clipped surrogate on GAE(lambda) advantages, 4
 # passes over 4 minibatches of each batch's decisions), the success reward only on STOP within 3 m, a
 # penalty for ending without STOP, decaying imitation of the shortest-path oracle; the best checkpoint by
 # GP on the navigator's 4 validation houses. lr 1e-5: at 1e-4 PPO wrecked this navigator within 40
-# updates (docs/joint-finetuning.md). 8 minutes of updates plus the evaluations, under 12 minutes.
-#   gameplay train dagger --config agents/configs/navigator-gameplay-tiny.yaml --data ../shared/data --out runs/dg2-s0
+# updates (docs/finetune.md). 8 minutes of updates plus the evaluations, under 12 minutes.
+#   gameplay train dagger --config agents/configs/dagger-tiny.yaml --data ../shared/data --out runs/dg2-s0
 #   gameplay train guide --config agents/configs/guide-tiny.yaml --data ../shared/data --out runs/guide-tiny
-#   gameplay train gameplay --config agents/configs/gameplay-ppo-tiny.yaml --navigator runs/dg2-s0 \
+#   gameplay train finetune --config agents/configs/finetune-ppo-tiny.yaml --navigator runs/dg2-s0 \
 #       --data ../shared/data --out runs/ppo-s2s-dg2-s0          # --guide template for the other partner
 # Add --set train_guide=true (a seq2seq guide) and/or train_questioner=true (a seq2seq questioner) to
 # fine-tune the partners too, by REINFORCE on the same reward.

@@ -2,7 +2,7 @@
 # selection): procedural houses and the CVDN games of the train-split houses (validation and test houses
 # are those of gameplay train navigator's NDH split), partners and asking schedules mixed per game.
 # At most 20 minutes on 2 CPU cores (time_limit_min caps it).
-#   gameplay train dagger --config agents/configs/navigator-gameplay-tiny.yaml --data ../shared/data --out runs/nav-gameplay
+#   gameplay train dagger --config agents/configs/dagger-tiny.yaml --data ../shared/data --out runs/nav-gameplay
 action_space: viewpoint
 init: random
 hidden_size: 128

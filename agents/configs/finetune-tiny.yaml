@@ -2,11 +2,11 @@
 # trained with navigator-tiny.yaml, playing regular-mode games (a question every 4 moves) with a frozen
 # guide and questioner on 40 procedural houses; held-out evaluation (GP) on 16 other houses.
 # About 5 minutes on 2 CPU cores (threads: 1 is fastest on a loaded machine):
-#   gameplay train gameplay --config agents/configs/gameplay-tiny.yaml \
+#   gameplay train finetune --config agents/configs/finetune-tiny.yaml \
 #       --navigator runs/table/vp-r2r/best --guide template --out runs/gameplay-tiny
 # Set learn_asking: true (general mode) to train the ask head jointly; sweep question_cost.
 # The reward and algorithm fields below are at their defaults (the env's own reward, A2C), which is
-# the configuration of docs/joint-finetuning.md; gameplay-ppo-tiny.yaml is the PPO recipe.
+# the configuration of docs/finetune.md; finetune-ppo-tiny.yaml is the PPO recipe.
 train_games: procedural:40:11
 eval_games: procedural:16:12
 eval_seeds: 1

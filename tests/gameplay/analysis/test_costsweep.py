@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from agents.finetune.costsweep import cost_points, main
 from gameplay.cli import main as cli
+from gameplay.tournament.analysis.costsweep import cost_points, main
 from gameplay.tournament.seeds import pooled_means
 
 

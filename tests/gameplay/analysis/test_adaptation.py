@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.finetune.adaptation import load_cells, load_seeds, main
 from gameplay.tournament import parse_spec, run_tournament
+from gameplay.tournament.analysis.adaptation import load_cells, load_seeds, main
 
 SPEC = """
 name: adaptation-test

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from agents.asking import rates
+from gameplay.tournament.analysis import rates
 
 
 def test_point_names_drop_the_checkpoint_path():
@@ -53,7 +53,7 @@ def test_the_command_prints_the_table_and_writes_the_json(monkeypatch, tmp_path,
 def test_the_command_reports_bad_input_in_one_line(tmp_path, capsys):
     assert rates.main([str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("agents.asking.rates: ")
+    assert err.count("\n") == 1 and err.startswith("gameplay.tournament.analysis.rates: ")
 
 
 def test_pooled_points_name_families_and_the_plot_is_written(monkeypatch, tmp_path):

@@ -339,7 +339,8 @@ def plot(table: list[dict[str, Any]], path: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- CLI
-def main(argv: Sequence[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    """The command line: spec, bleu, all-learned and table."""
     p = argparse.ArgumentParser(
         prog="python -m agents.seq2seq.scorecard",
         description=__doc__,
@@ -383,7 +384,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--bleu", default="")
     t.add_argument("--json", default="")
     t.add_argument("--plot", default="")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     if args.cmd == "spec":
         spec = write_spec(
             parse_guides(args.guide),

@@ -305,10 +305,35 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
 
 
 def _markdown(rep: dict[str, Any]) -> str:
-    by_name = {x["name"]: x for x in rep["lineups"]}
+    """The text of report.md: a header, then one section per figure of the report, then the file list."""
+    md = _md_header(rep)
+    for section in (
+        _md_lineups,
+        _md_overview,
+        _md_leaderboards,
+        _md_pairing,
+        _md_paired_tests,
+        _md_asking,
+        _md_self_play,
+    ):
+        md += section(rep)
+    md += [
+        "Files: `report.json`, `leaderboard.csv`, " + ", ".join(f"`{p}`" for p in rep.get("plots", [])),
+        "",
+    ]
+    return "\n".join(md)
+
+
+def _by_name(rep: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """The report's lineup entries by name."""
+    return {x["name"]: x for x in rep["lineups"]}
+
+
+def _md_header(rep: Mapping[str, Any]) -> list[str]:
+    """The title and the run's facts: spec, episodes stored, code versions, when, how intervals are made."""
     ep = rep["episodes"]
     done = f"{ep['stored']} of {ep['planned']}" if ep["planned"] is not None else f"{ep['stored']}"
-    md = [
+    return [
         f"# Tournament report: {rep['name']}",
         "",
         f"- spec: `{rep['spec_source']}` (hash `{(rep['spec_hash'] or '')[:16]}`), scenarios: "
@@ -321,10 +346,12 @@ def _markdown(rep: dict[str, Any]) -> str:
         f"- intervals: 95% percentile bootstrap over games ({rep['bootstrap']['resamples']} resamples, seed "
         f"{rep['bootstrap']['seed']}); the seeds of a game are averaged first",
         "",
-        "## Lineups",
-        "",
     ]
-    md += _table(
+
+
+def _md_lineups(rep: Mapping[str, Any]) -> list[str]:
+    """The lineups: their agents, mode, games and episodes."""
+    return ["## Lineups", ""] + _table(
         ["lineup", "navigator", "questioner", "guide", "asking", "mode", "games", "episodes"],
         [
             [
@@ -340,9 +367,14 @@ def _markdown(rep: dict[str, Any]) -> str:
             for x in rep["lineups"]
         ],
     )
-    md += ["## Overview (means, sorted by GP)", ""]
+
+
+def _md_overview(rep: Mapping[str, Any]) -> list[str]:
+    """One row per lineup in GP order with the mean of every leaderboard metric, and the GP plot."""
+    by_name = _by_name(rep)
     cols = [m for m, _, _ in LEADERBOARD_METRICS if m in rep["metrics"]]
     titles = {m: t for m, t, _ in LEADERBOARD_METRICS}
+    md = ["## Overview (means, sorted by GP)", ""]
     md += _table(
         ["rank", "lineup", *[titles[m] for m in cols]],
         [
@@ -350,7 +382,13 @@ def _markdown(rep: dict[str, Any]) -> str:
             for i, n in enumerate(rep["order"], 1)
         ],
     )
-    md += ["![GP leaderboard](leaderboard_gp.png)", "", "## Leaderboards", ""]
+    return md + ["![GP leaderboard](leaderboard_gp.png)", ""]
+
+
+def _md_leaderboards(rep: Mapping[str, Any]) -> list[str]:
+    """One leaderboard (mean [95% CI]) per metric, best first."""
+    by_name = _by_name(rep)
+    md = ["## Leaderboards", ""]
     for m, title, hb in LEADERBOARD_METRICS:
         if m not in rep["leaderboards"]:
             continue
@@ -362,8 +400,13 @@ def _markdown(rep: dict[str, Any]) -> str:
                 for i, n in enumerate(rep["leaderboards"][m], 1)
             ],
         )
+    return md
+
+
+def _md_pairing(rep: Mapping[str, Any]) -> list[str]:
+    """The navigator team x guide table of mean GP, and its plot."""
     pairing = rep["pairing"]
-    md += [
+    md = [
         "## Navigator x guide: mean GP",
         "",
         "Cooperative play has no Elo: each cell is the mean GP [95% CI] of the team (navigator, its asking "
@@ -378,69 +421,74 @@ def _markdown(rep: dict[str, Any]) -> str:
             for t in pairing["teams"]
         ],
     )
-    md += ["![navigator x guide](pairing_gp.png)", ""]
+    return md + ["![navigator x guide](pairing_gp.png)", ""]
+
+
+def _md_paired_tests(rep: Mapping[str, Any]) -> list[str]:
+    """The paired differences in GP with their p-values (raw and Holm-adjusted)."""
     pt = rep["paired_tests"]
-    md += [
+    md = [
         "## Paired differences in GP",
         "",
         f"Paired bootstrap over the games both lineups played ({pt['scope']}): mean of A - B, its 95% CI, the "
         "two-sided bootstrap p-value of no difference, and the Holm-adjusted p-value over the table.",
         "",
     ]
-    if pt["tests"]:
-        md += _table(
-            ["A", "B", "GP(A) - GP(B) [95% CI]", "p", "p (Holm)", "games"],
+    if not pt["tests"]:
+        return md + ["Fewer than two lineups with results.", ""]
+    return md + _table(
+        ["A", "B", "GP(A) - GP(B) [95% CI]", "p", "p (Holm)", "games"],
+        [
             [
-                [
-                    t["a"],
-                    t["b"],
-                    _fmt({"mean": t["diff_mean"], "lo": t["diff_lo"], "hi": t["diff_hi"]}),
-                    _p(t["p_value"]),
-                    _p(t["p_holm"]),
-                    t["diff_n"],
-                ]
-                for t in pt["tests"]
-            ],
-        )
-    else:
-        md += ["Fewer than two lineups with results.", ""]
-    md += [
+                t["a"],
+                t["b"],
+                _fmt({"mean": t["diff_mean"], "lo": t["diff_lo"], "hi": t["diff_hi"]}),
+                _p(t["p_value"]),
+                _p(t["p_holm"]),
+                t["diff_n"],
+            ]
+            for t in pt["tests"]
+        ],
+    )
+
+
+def _md_asking(rep: Mapping[str, Any]) -> list[str]:
+    """The asking policies: questions asked and GP per lineup, and their plot."""
+    md = [
         "## Asking policies: GP against questions asked",
         "",
         "![GP vs questions](asking_gp_vs_questions.png)",
         "",
     ]
-    md += _table(
+    return md + _table(
         ["lineup", "asking", "questions [95% CI]", "GP [95% CI]"],
         [[a["lineup"], a["asking"], _fmt(a["questions"]), _fmt(a["gp"])] for a in rep["asking"]],
     )
-    md += ["## Self-play vs cross-play", ""]
+
+
+def _md_self_play(rep: Mapping[str, Any]) -> list[str]:
+    """Self-play vs cross-play GP per navigator, when lineups declare ``trained_with``."""
+    md = ["## Self-play vs cross-play", ""]
     sp = rep["self_play"]
     if not sp["declared"]:
-        md += ["No lineup declares `trained_with`, so there is no self-play / cross-play split.", ""]
-    else:
-        md += [
-            "Mean GP of a navigator with the guide it was trained with (self-play) and with the others (cross-play).",
-            "",
-        ]
-        md += _table(
-            ["navigator", "trained with", "self-play GP", "cross-play GP", "gap"],
-            [
-                [
-                    f"`{r['navigator']}`",
-                    f"`{r['trained_with']}`",
-                    _fmt(r["self_play"]),
-                    _fmt(r["cross_play"]),
-                    _short(r["gap"]),
-                ]
-                for r in sp["rows"]
-            ],
-        )
+        return md + ["No lineup declares `trained_with`, so there is no self-play / cross-play split.", ""]
     md += [
-        "Files: `report.json`, `leaderboard.csv`, " + ", ".join(f"`{p}`" for p in rep.get("plots", [])),
+        "Mean GP of a navigator with the guide it was trained with (self-play) and with the others (cross-play).",
         "",
     ]
-    return "\n".join(md)
+    return md + _table(
+        ["navigator", "trained with", "self-play GP", "cross-play GP", "gap"],
+        [
+            [
+                f"`{r['navigator']}`",
+                f"`{r['trained_with']}`",
+                _fmt(r["self_play"]),
+                _fmt(r["cross_play"]),
+                _short(r["gap"]),
+            ]
+            for r in sp["rows"]
+        ],
+    )
 
 
 def _short(v: float | None) -> str:

@@ -23,7 +23,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -250,7 +250,7 @@ def _play_in_process(task: Task) -> TaskResult:
 # ----------------------------------------------------------------------------- backends
 def _local_results(
     spec: dict, data_dir: str | None, batch_size: int, tasks: Sequence[Task], workers: int, game_sets: dict
-) -> Iterator[TaskResult]:
+) -> Generator[TaskResult, None, None]:
     if workers == 1:
         worker = EpisodeWorker(spec, data_dir, batch_size, game_sets=game_sets)
         for task in tasks:
@@ -293,7 +293,7 @@ def _ray_results(
     tasks: Sequence[Task],
     workers: int | None,
     address: str | None,
-) -> Iterator[TaskResult]:
+) -> Generator[TaskResult, None, None]:
     try:
         import ray
         from ray.util import ActorPool
@@ -335,35 +335,14 @@ def run_tournament(
     1 plays in this process) or actors (``ray``; None: one per CPU of the cluster). Rows are committed
     one task (``chunk_size`` episodes, default ``2 * batch_size``) at a time.
     """
-    from scenarios.sets import load_game_set
-
     log = sys.stderr if log is None else log
-    if backend not in BACKENDS:
-        raise BackendError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
-    if workers is not None and workers < 1:
-        raise BackendError(f"--workers must be >= 1, got {workers}")
-    if batch_size < 1:
-        raise BackendError(f"--batch-size must be >= 1, got {batch_size}")
-    if backend == "local" and workers is None:
-        workers = 1
-    data = data_dir if data_dir is not None else spec.data
-    data = str(Path(data).expanduser().resolve()) if data else None
+    workers = _check_backend(backend, workers, batch_size)
+    data = _resolve_data(data_dir if data_dir is not None else spec.data)
     t0 = time.perf_counter()
     store = ResultStore.open(out_dir, spec)
     try:
-        game_sets = {}
-        for i, s in enumerate(spec.scenarios):
-            try:
-                game_sets[s] = load_game_set(s, data)
-            except ScenarioError as exc:
-                raise ScenarioError(f"{spec.source}: scenarios[{i}] {s!r}: {exc}") from None
-        plan = plan_episodes(spec, game_sets)
-        counts = {lu.name: {s: len(plan[s]) for s in spec.scenarios} for lu in spec.lineups}
-        store.set_meta("plan", json.dumps(counts, sort_keys=True))
-        total = sum(len(v) for v in plan.values()) * len(spec.lineups)
-        done = store.done_keys()
-        chunk = chunk_size or max(1, 2 * batch_size)
-        tasks = make_tasks(spec, plan, done, chunk)
+        game_sets = _load_game_sets(spec, data)
+        tasks, total = _plan_tasks(spec, store, game_sets, chunk_size or max(1, 2 * batch_size))
         todo = sum(len(t.episodes) for t in tasks)
         summary = RunSummary(
             total=total, already_done=total - todo, played=0, backend=backend, workers=workers or 0
@@ -377,35 +356,11 @@ def run_tournament(
             print(
                 f"tournament {spec.name}: resuming, {summary.already_done} of {total} episodes done", file=log
             )
-        canonical = spec.to_dict()
-        if backend == "local":
-            results = _local_results(canonical, data, batch_size, tasks, int(workers or 1), game_sets)
-        else:
-            results = _ray_results(canonical, data, batch_size, tasks, workers, address)
+        results = _backend_results(backend, spec, data, batch_size, tasks, workers, address, game_sets)
         bar = _progress(
             total, summary.already_done, f"{spec.name} ({backend} x{workers or 'auto'})", progress, log
         )
-        try:
-            for result in results:
-                t = time.perf_counter()
-                store.add(result.rows, spec.hash)
-                summary.store_seconds += time.perf_counter() - t
-                summary.play_seconds += result.play_seconds
-                summary.played += len(result.rows)
-                if on_task is not None:
-                    on_task(result)
-                if bar is not None:
-                    bar.update(len(result.rows))
-        except KeyboardInterrupt:
-            print(
-                f"\ninterrupted: {store.count()} of {total} episodes are stored; run again to continue",
-                file=log,
-            )
-            raise
-        finally:
-            results.close()  # stops the workers (pool or Ray) at once on an error
-            if bar is not None:
-                bar.close()
+        _store_results(results, store, spec, summary, bar, on_task, log)
         summary.wall_seconds = time.perf_counter() - t0
         rate = summary.episodes_per_second
         print(
@@ -416,6 +371,101 @@ def run_tournament(
         return summary
     finally:
         store.close()
+
+
+def _check_backend(backend: str, workers: int | None, batch_size: int) -> int | None:
+    """Check the backend, worker count and batch size; returns the worker count (``local``: 1 for None)."""
+    if backend not in BACKENDS:
+        raise BackendError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
+    if workers is not None and workers < 1:
+        raise BackendError(f"--workers must be >= 1, got {workers}")
+    if batch_size < 1:
+        raise BackendError(f"--batch-size must be >= 1, got {batch_size}")
+    if backend == "local" and workers is None:
+        workers = 1
+    return workers
+
+
+def _resolve_data(data: str | None) -> str | None:
+    """The data directory as an absolute path (``~`` expanded), or None when there is none."""
+    return str(Path(data).expanduser().resolve()) if data else None
+
+
+def _load_game_sets(spec: TournamentSpec, data: str | None) -> dict[str, Any]:
+    """Every scenario's game set, by scenario; an error names the spec and the scenario's index."""
+    from scenarios.sets import load_game_set
+
+    game_sets = {}
+    for i, s in enumerate(spec.scenarios):
+        try:
+            game_sets[s] = load_game_set(s, data)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{spec.source}: scenarios[{i}] {s!r}: {exc}") from None
+    return game_sets
+
+
+def _plan_tasks(
+    spec: TournamentSpec, store: ResultStore, game_sets: dict[str, Any], chunk: int
+) -> tuple[list[Task], int]:
+    """Record the plan (episodes per lineup and scenario) in the store's meta; returns the tasks of the
+    episodes not stored yet and the number of episodes of the whole tournament."""
+    plan = plan_episodes(spec, game_sets)
+    counts = {lu.name: {s: len(plan[s]) for s in spec.scenarios} for lu in spec.lineups}
+    store.set_meta("plan", json.dumps(counts, sort_keys=True))
+    total = sum(len(v) for v in plan.values()) * len(spec.lineups)
+    tasks = make_tasks(spec, plan, store.done_keys(), chunk)
+    return tasks, total
+
+
+def _backend_results(
+    backend: str,
+    spec: TournamentSpec,
+    data: str | None,
+    batch_size: int,
+    tasks: Sequence[Task],
+    workers: int | None,
+    address: str | None,
+    game_sets: dict[str, Any],
+) -> Generator[TaskResult, None, None]:
+    """The task results of ``backend``, as they come (nothing is played before the first is asked for)."""
+    canonical = spec.to_dict()
+    if backend == "local":
+        return _local_results(canonical, data, batch_size, tasks, int(workers or 1), game_sets)
+    return _ray_results(canonical, data, batch_size, tasks, workers, address)
+
+
+def _store_results(
+    results: Generator[TaskResult, None, None],
+    store: ResultStore,
+    spec: TournamentSpec,
+    summary: RunSummary,
+    bar: Any,
+    on_task: Callable[[TaskResult], None] | None,
+    log: TextIO,
+) -> None:
+    """Write each task's rows as it comes (one transaction each) and count them into ``summary``; the
+    workers are stopped when this ends, whether done, failed or interrupted."""
+    try:
+        for result in results:
+            t = time.perf_counter()
+            store.add(result.rows, spec.hash)
+            summary.store_seconds += time.perf_counter() - t
+            summary.play_seconds += result.play_seconds
+            summary.played += len(result.rows)
+            if on_task is not None:
+                on_task(result)
+            if bar is not None:
+                bar.update(len(result.rows))
+    except KeyboardInterrupt:
+        print(
+            f"\ninterrupted: {store.count()} of {summary.total} episodes are stored; run again to continue",
+            file=log,
+        )
+        raise
+    finally:
+        results.close()  # stops the workers (pool or Ray) at once on an error
+        if bar is not None:
+            bar.close()
 
 
 def _progress(total: int, initial: int, desc: str, enabled: bool, log: TextIO) -> Any:

@@ -515,31 +515,88 @@ def read_data(site: str | Path, key: str) -> Any:
     return json.loads(text[len(head) : -3])
 
 
+@dataclass
+class _Tables:
+    """The site's lookup lists, which rows and episode groups refer to by index: lineups (rank order),
+    and scenarios, games and houses in order of first appearance."""
+
+    lineup_idx: dict[str, int]
+    scenarios: list[str]
+    game_ids: list[str]
+    houses: list[str]
+
+    @classmethod
+    def of(cls, src: _Source) -> _Tables:
+        """The lookup lists of ``src``."""
+        game_ids = list(dict.fromkeys(e.record.game_id for e in src.episodes))
+        return cls(
+            lineup_idx={x["name"]: k for k, x in enumerate(src.lineups)},
+            scenarios=list(dict.fromkeys(e.scenario for e in src.episodes)),
+            game_ids=game_ids,
+            houses=list(dict.fromkeys(src.games[gid][1].name for gid in game_ids)),
+        )
+
+
+def _put(path: Path, key: str, obj: Any) -> int:
+    """Write ``obj`` as the data file ``key`` at ``path``; returns its size in characters."""
+    text = _js(key, obj)
+    path.write_text(text)
+    return len(text)
+
+
 def _write_data(src: _Source, data: Path, plots: list[str]) -> int:
     """Write data/index.js, the houses and the episode groups; returns the bytes written."""
     (data / "house").mkdir(parents=True, exist_ok=True)
     (data / "ep").mkdir(exist_ok=True)
-    written = 0
+    tables = _Tables.of(src)
+    game_rows, goals = _game_rows(src, tables)
+    written = _write_houses(src, data, tables.houses)
+    rows, groups, members = _episode_rows(src, tables)
+    written += _write_groups(src, data, tables, groups, members, goals)
+    index = {
+        "kind": src.kind,
+        "title": src.title,
+        "source": str(src.path),
+        "notes": src.notes,
+        "metrics": [[m, t, hb] for m, t, hb in TABLE_METRICS],
+        "lineups": src.lineups,
+        "scenarios": tables.scenarios,
+        "games": game_rows,
+        "houses": tables.houses,
+        "columns": ["lineup", "scenario", "game", "seed", "group", *[m for m, _, _ in TABLE_METRICS], "end"],
+        "rows": rows,
+        "plots": plots,
+    }
+    return written + _put(data / "index.js", "index", index)
 
-    def put(path: Path, key: str, obj: Any) -> None:
-        nonlocal written
-        text = _js(key, obj)
-        path.write_text(text)
-        written += len(text)
 
-    lineup_idx = {x["name"]: k for k, x in enumerate(src.lineups)}
-    scenarios = list(dict.fromkeys(e.scenario for e in src.episodes))
-    game_ids = list(dict.fromkeys(e.record.game_id for e in src.episodes))
-    houses = list(dict.fromkeys(src.games[gid][1].name for gid in game_ids))
+def _game_rows(src: _Source, tables: _Tables) -> tuple[list[list[Any]], dict[str, np.ndarray]]:
+    """The index's game table (id, house index, target, goal region) and each game's goal viewpoints
+    (graph indices)."""
     game_rows = []
     goals: dict[str, np.ndarray] = {}
-    for gid in game_ids:
+    for gid in tables.game_ids:
         game, scene = src.games[gid]
         goals[gid] = np.array([scene.graph.idx(v) for v in game.end_panos], dtype=np.int64)
-        game_rows.append([gid, houses.index(scene.name), game.target, game.end_region])
+        game_rows.append([gid, tables.houses.index(scene.name), game.target, game.end_region])
+    return game_rows, goals
+
+
+def _write_houses(src: _Source, data: Path, houses: Sequence[str]) -> int:
+    """Write data/house/<h>.js for each house; returns the bytes written."""
+    written = 0
     for h, name in enumerate(houses):
         scene = next(s for _, s in src.games.values() if s.name == name)
-        put(data / "house" / f"{h}.js", f"house/{h}", house_data(scene))
+        written += _put(data / "house" / f"{h}.js", f"house/{h}", house_data(scene))
+    return written
+
+
+def _episode_rows(
+    src: _Source, tables: _Tables
+) -> tuple[list[list[Any]], dict[tuple[str, str, int], int], list[list[int]]]:
+    """The index's episode table (one row per episode: lookup indices, group, metrics, how it ended) and
+    the episode groups: (scenario, game id, seed) -> group number (in order of first appearance), and
+    each group's episodes."""
     groups: dict[tuple[str, str, int], int] = {}
     members: list[list[int]] = []
     rows = []
@@ -552,9 +609,9 @@ def _write_data(src: _Source, data: Path, plots: list[str]) -> int:
         m = ep.record.metrics
         rows.append(
             [
-                lineup_idx[ep.lineup],
-                scenarios.index(ep.scenario),
-                game_ids.index(ep.record.game_id),
+                tables.lineup_idx[ep.lineup],
+                tables.scenarios.index(ep.scenario),
+                tables.game_ids.index(ep.record.game_id),
                 ep.seed,
                 groups[key],
                 *[None if m.get(k) is None else round(float(m[k]), 3) for k, _, _ in TABLE_METRICS],
@@ -563,40 +620,40 @@ def _write_data(src: _Source, data: Path, plots: list[str]) -> int:
                 ],
             ]
         )
+    return rows, groups, members
+
+
+def _write_groups(
+    src: _Source,
+    data: Path,
+    tables: _Tables,
+    groups: dict[tuple[str, str, int], int],
+    members: Sequence[Sequence[int]],
+    goals: dict[str, np.ndarray],
+) -> int:
+    """Write data/ep/<k>.js for each episode group: the game's start and goal, and every episode on it;
+    returns the bytes written."""
+    written = 0
     for (scenario, gid, seed), k in groups.items():
         game, scene = src.games[gid]
         goal = goals[gid]
-        region = game.end_region
-        put(
+        written += _put(
             data / "ep" / f"{k}.js",
             f"ep/{k}",
             {
                 "scenario": scenario,
-                "game": game_ids.index(gid),
+                "game": tables.game_ids.index(gid),
                 "seed": seed,
-                "house": houses.index(scene.name),
+                "house": tables.houses.index(scene.name),
                 "start": scene.graph.idx(game.start),
                 "goal": goal.tolist(),
-                "goal_region": region,
+                "goal_region": game.end_region,
                 "episodes": {
-                    str(i): _episode_data(src.episodes[i], scene, goal, lineup_idx[src.episodes[i].lineup])
+                    str(i): _episode_data(
+                        src.episodes[i], scene, goal, tables.lineup_idx[src.episodes[i].lineup]
+                    )
                     for i in members[k]
                 },
             },
         )
-    index = {
-        "kind": src.kind,
-        "title": src.title,
-        "source": str(src.path),
-        "notes": src.notes,
-        "metrics": [[m, t, hb] for m, t, hb in TABLE_METRICS],
-        "lineups": src.lineups,
-        "scenarios": scenarios,
-        "games": game_rows,
-        "houses": houses,
-        "columns": ["lineup", "scenario", "game", "seed", "group", *[m for m, _, _ in TABLE_METRICS], "end"],
-        "rows": rows,
-        "plots": plots,
-    }
-    put(data / "index.js", "index", index)
     return written

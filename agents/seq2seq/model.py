@@ -354,8 +354,10 @@ class Seq2SeqModel(nn.Module):
         seed: int | Sequence[int] | Sequence[torch.Generator] | None = 0,
         min_new_tokens: int = 1,
         return_ids: bool = False,
+        repeat: int = 1,
     ) -> list[str] | tuple[list[str], list[torch.Tensor]]:
-        """Decode one utterance per source, batched.
+        """Decode one utterance per source, batched (``repeat`` > 1: that many per source, rows
+        ``i * repeat + j``, the sources encoded once; what reranking samples).
 
         ``method`` is ``greedy``, ``beam`` (``num_beams``) or ``sample`` (``temperature``, nucleus
         ``top_p``). Sampling draws row i from its own generator: ``seed`` is an int (row i uses seed + i),
@@ -374,6 +376,10 @@ class Seq2SeqModel(nn.Module):
         tok = self.tokenizer
         batch = self.encode_sources(sources, features)
         enc, mask = self.encode(batch)
+        if repeat > 1:  # (B * repeat, ...): each source's rows side by side
+            batch = {k: v.repeat_interleave(repeat, 0) for k, v in batch.items()}
+            enc.last_hidden_state = enc.last_hidden_state.repeat_interleave(repeat, 0)
+            mask = mask.repeat_interleave(repeat, 0)
         gen = GenerationConfig(
             max_new_tokens=int(max_new_tokens or self.config.max_target_len),
             min_new_tokens=max(1, int(min_new_tokens)),
@@ -388,12 +394,22 @@ class Seq2SeqModel(nn.Module):
         processors = LogitsProcessorList([_VocabMask(self.output_mask)])
         if method == "sample":
             processors.append(
-                _SeededSampler(_generators(seed, len(sources)), temperature, top_p, self.output_ids)
+                _SeededSampler(_generators(seed, len(mask)), temperature, top_p, self.output_ids)
             )
-        with self.decoder_context(batch):
-            out = self.bart.generate(
-                encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
-            )  # (B, U)
+        full_head = self.bart.lm_head
+        self.bart.lm_head = _OutputHead(
+            full_head.weight, self.output_ids
+        )  # logits of the output vocabulary only
+        try:
+            with self.decoder_context(batch):
+                out = self.bart.generate(
+                    encoder_outputs=enc,
+                    attention_mask=mask,
+                    generation_config=gen,
+                    logits_processor=processors,
+                )  # (B * repeat, U)
+        finally:
+            self.bart.lm_head = full_head
         self.train(was_training)
         texts = [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
         if not return_ids:
@@ -483,6 +499,21 @@ class _VocabMask:
 
     def __call__(self, input_ids: torch.Tensor, scores: torch.Tensor) -> torch.Tensor:
         return scores + self.bias.to(scores.dtype)
+
+
+class _OutputHead(nn.Module):
+    """The LM head while generating: logits of the output vocabulary ``ids`` (K of the V tokens), -inf
+    elsewhere. The tokens outside can never be generated anyway (:class:`_VocabMask`), and the (B, V)
+    product over all 30k tokens was most of a decoding step."""
+
+    def __init__(self, weight: torch.Tensor, ids: torch.Tensor):
+        super().__init__()
+        self.weight, self.ids = weight, ids  # (V, D), (K,)
+
+    def forward(self, hidden: torch.Tensor) -> torch.Tensor:  # (B, U, D) -> (B, U, V)
+        sub = hidden @ self.weight[self.ids].T  # (B, U, K)
+        out = hidden.new_full((*hidden.shape[:-1], self.weight.shape[0]), float("-inf"))
+        return out.index_copy_(-1, self.ids, sub)
 
 
 class _SeededSampler:

@@ -181,10 +181,10 @@ class Seq2SeqPolicy:
     ) -> list[str]:
         """Per observation, the best of its decoded answer and ``rerank`` samples under the listener."""
         K = self.rerank
-        rows = [i for i in range(len(sources)) for _ in range(K)]
         samples = self.model.generate(
-            [sources[i] for i in rows],
-            [feats[i] for i in rows] if feats is not None else None,
+            sources,
+            feats,
+            repeat=K,
             method="sample",
             temperature=self.temperature,
             top_p=self.top_p,

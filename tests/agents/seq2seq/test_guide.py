@@ -141,6 +141,30 @@ def test_reranking_says_the_candidate_the_listener_follows_best(guide_dir):
     assert ranked.act(obs[2:3], slots=[2]) == best[2:3]
 
 
+def test_generation_computes_the_output_vocabulary_only_and_repeats_without_reencoding(guide_dir):
+    from agents.seq2seq.model import Seq2SeqModel, _OutputHead
+
+    ckpt, examples = guide_dir
+    m = Seq2SeqModel.from_pretrained(ckpt).eval()
+    h = torch.randn(3, 5, m.config.d_model)
+    full = m.bart.lm_head(h)  # (3, 5, V)
+    sub = _OutputHead(m.bart.lm_head.weight, m.output_ids)(h)
+    ids = m.output_ids
+    assert torch.allclose(sub[..., ids], full[..., ids], atol=1e-5)
+    outside = torch.ones(full.shape[-1], dtype=torch.bool)
+    outside[ids] = False
+    assert torch.isinf(sub[..., outside]).all()
+    assert m.bart.lm_head.weight.shape[0] == full.shape[-1]  # the full head is back after generate
+    sources = [e.source for e in examples[:3]]
+    feats = [e.features for e in examples[:3]]
+    seeds = [11, 12, 13, 21, 22, 23, 31, 32, 33]
+    once = m.generate(sources, feats, method="sample", seed=seeds, repeat=3)
+    rows = [i for i in range(3) for _ in range(3)]
+    dup = m.generate([sources[i] for i in rows], [feats[i] for i in rows], method="sample", seed=seeds)
+    assert once == dup and len(once) == 9
+    assert type(m.bart.lm_head).__name__ == "Linear"
+
+
 def test_rerank_options_are_checked(guide_dir):
     from gameplay.policy import resolve
 

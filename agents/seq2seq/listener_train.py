@@ -216,13 +216,15 @@ def fit(cfg: ListenerConfig, data_dir: Path | None, out: Path) -> dict[str, Any]
                 state["best"] = val_score
                 save(out / "best", {"step": done, "val_listener_score": val_score}, False)
             save(last, {"step": done}, True)
-    return {
+    summary = {
         "out": str(out),
         "steps": state["step"],
         "start_val_listener_score": state.get("start_val_score"),
         "best_val_listener_score": state["best"],
         "start_human_val_loss": state.get("start_human_val_loss"),
     }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
 
 
 def main(args: Any) -> int:

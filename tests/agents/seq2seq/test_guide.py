@@ -224,6 +224,7 @@ def test_guide_listener_trainer_runs_resumes_and_loads(tmp_path):
         show_config=False,
     )
     assert listener_main(largs) == 0
+    assert json.loads((out / "summary.json").read_text())["steps"] == 2
     log = (out / "log.jsonl").read_text().splitlines()
     assert [json.loads(x)["step"] for x in log] == [1, 2]
     assert listener_main(largs) == 0 and (out / "log.jsonl").read_text().splitlines() == log  # resumed: done

@@ -65,7 +65,7 @@ class AskerSearchConfig:
     "game set for the closing comparison with uncertainty:init_threshold; empty = the CVDN games of its validation houses"
     question_cost: float = 2.5
     "metres of GP one question costs in the objective (mean GP - cost x mean questions)"
-    target_questions: float = 0.0
+    target_questions: float = 8.0
     "questions an episode the saved head's default threshold is calibrated to on the search games, \
 whatever the navigator (0 = keep the searched threshold): a cost in metres suits one navigator, a rate holds"
     calibration_games: int = 150
@@ -297,8 +297,9 @@ def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = Fals
     return summary
 
 
-#: offsets from the searched threshold T that the calibration plays (nats of the score)
-CALIBRATION_GRID = np.linspace(-3.0, 3.0, 13)
+#: offsets from the searched threshold T that the calibration plays (nats of the score; mostly below T,
+#: since a question cost puts T where few questions are asked)
+CALIBRATION_GRID = np.linspace(-4.0, 2.0, 13)
 
 
 def threshold_for_rate(thresholds: Sequence[float], questions: Sequence[float], target: float) -> float:

@@ -7,6 +7,10 @@ navigator: ""
 games: ""
 val_games: ""
 question_cost: 2.5
+# The saved head's default threshold asks this many questions an episode on the search games (chosen on
+# the validation houses: the smallest rate within 5% of the best validation GP; docs/asking.md).
+target_questions: 8
+calibration_games: 150
 iterations: 14
 population: 12
 elite: 4

@@ -53,7 +53,7 @@ def _play(nav_dir, games, asker, episodes):
 def _cfg(nav_dir, **kw) -> AskerSearchConfig:
     base = dict(
         navigator=str(nav_dir), games=GAMES, val_games="procedural:2:9", iterations=2, population=3, elite=1,
-        games_per_iteration=3, max_steps=10, rollout_batch=4,
+        games_per_iteration=3, max_steps=10, rollout_batch=4, target_questions=0.0,
     )  # fmt: skip
     return AskerSearchConfig(**(base | kw))
 

@@ -17,6 +17,8 @@ import inspect
 import math
 import textwrap
 import typing
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -26,6 +28,7 @@ from scenarios.errors import DataFileError, ScenarioError
 
 __all__ = [
     "run_trainer",
+    "claim_out",
     "load_config",
     "field_docs",
     "describe_config",
@@ -187,10 +190,26 @@ def lr_at(step: int, total: int, warmup: int, peak: float, schedule: str = "cosi
     return peak * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, t))))
 
 
+@contextmanager
+def claim_out(out: str | Path, name: str) -> Iterator[Path]:
+    """Hold a trainer's ``--out`` folder for ``gameplay train NAME`` (created; yields it as a Path).
+
+    Another live process holding it is a :class:`gameplay.lock.FolderInUse` (one line, exit 2), so
+    two trainers never write one run folder; the lock goes when this process ends, even by SIGKILL.
+    What a killed checkpoint write left behind is tidied first (:func:`agents.checkpoints.recover_run`)."""
+    from agents.checkpoints import recover_run
+    from gameplay.lock import folder_lock
+
+    with folder_lock(out, f"gameplay train {name}") as folder:
+        recover_run(folder)
+        yield folder
+
+
 def run_trainer(args: Any, cls: type[C], name: str, fit: Any, **extra: Any) -> int:
     """The body of a ``gameplay train NAME`` command: ``--show-config`` lists the fields of ``cls``;
     else ``--out`` is required (exit 2), the config is read from ``--config``, ``--set`` and ``extra``
-    (non-None), and ``fit(cfg, data_dir, out)`` runs; its summary is printed as one JSON line."""
+    (non-None), and ``fit(cfg, data_dir, out)`` runs holding ``--out`` (:func:`claim_out`); its summary
+    is printed as one JSON line."""
     import json
     import sys
 
@@ -203,6 +222,7 @@ def run_trainer(args: Any, cls: type[C], name: str, fit: Any, **extra: Any) -> i
         print(f"gameplay train {name}: --out DIR is required", file=sys.stderr)
         return 2
     cfg = load_config(cls, args.config, getattr(args, "overrides", None), **extra)
-    summary = fit(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
+    with claim_out(args.out, name):
+        summary = fit(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
     print(json.dumps(summary))
     return 0

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.config import changed_fields, config_to_dict, describe_config, load_config
+from agents.config import changed_fields, claim_out, config_to_dict, describe_config, load_config
 from agents.dagger.batch import piece_batch
 from agents.dagger.collect import DaggerNavigator, Replay
 from agents.dagger.houses import HouseSplit, cvdn_spec, house_split
@@ -541,6 +541,7 @@ def main(args: argparse.Namespace) -> int:
                 "or set real_houses: false (procedural houses only)"
             )
         data = str(found)
-    summary = train(cfg, Path(data) if data else None, Path(args.out))
+    with claim_out(args.out, "dagger"):
+        summary = train(cfg, Path(data) if data else None, Path(args.out))
     print(json.dumps(summary))
     return 0

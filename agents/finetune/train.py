@@ -88,8 +88,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.checkpoints import resolve_checkpoint
-from agents.config import config_to_dict, describe_config, load_config
+from agents.checkpoints import resolve_checkpoint, writing_folder
+from agents.config import claim_out, config_to_dict, describe_config, load_config
 from agents.finetune.builders import (
     HEADS_FILE,
     _learners,
@@ -241,19 +241,24 @@ class _Run:
         return [p for p in self.model.parameters() if p.requires_grad] + list(self.heads.parameters())
 
 
-def _save(run: _Run, path: Path, extra: dict[str, Any]) -> None:
-    """Write the navigator, its heads and the co-trained partners (``path/guide``...) to ``path``."""
+def _save(run: _Run, path: Path, extra: dict[str, Any], state: dict[str, Any] | None = None) -> None:
+    """Write the navigator, its heads, the co-trained partners (``path/guide``...) and the trainer
+    ``state`` to ``path``, atomically (:func:`agents.checkpoints.writing_folder`)."""
     from safetensors.torch import save_file
 
-    run.model.save_pretrained(path, run.tok, extra=extra)
-    heads = {k: v.detach().contiguous() for k, v in run.heads.state_dict().items()}
-    meta = {
-        "ask_timing": str(run.heads.timing).lower(),
-        "ask_uncertainty": str(run.heads.uncertainty).lower(),
-    }
-    save_file(heads, str(path / HEADS_FILE), metadata=meta)
-    for role, p in run.learners.items():
-        p.model.save_pretrained(path / role, extra={"gameplay": {"navigator": str(path), "iter": run.it}})
+    with writing_folder(path) as tmp:
+        run.model.save_pretrained(tmp, run.tok, extra=extra)
+        heads = {k: v.detach().contiguous() for k, v in run.heads.state_dict().items()}
+        meta = {
+            "ask_timing": str(run.heads.timing).lower(),
+            "ask_uncertainty": str(run.heads.uncertainty).lower(),
+        }
+        save_file(heads, str(tmp / HEADS_FILE), metadata=meta)
+        for role, p in run.learners.items():
+            info = {"gameplay": {"navigator": str(path), "iter": run.it}}
+            p.model.save_pretrained(tmp / role, extra=info)
+        if state is not None:
+            torch.save(state, tmp / "trainer_state.pt")
 
 
 def _trainable(
@@ -359,8 +364,6 @@ def _checkpoint(run: _Run) -> None:
     if ev["gp"] > run.best_gp:
         run.best_gp = ev["gp"]
         _save(run, run.out / "best", {**run.extra, "iter": run.it, "eval": ev})
-    last = run.out / "last"
-    _save(run, last, {**run.extra, "iter": run.it})
     state = {
         "optimizer": run.opt.state_dict(),
         "iter": run.it,
@@ -369,7 +372,7 @@ def _checkpoint(run: _Run) -> None:
     }
     if run.partner_opt is not None:
         state["partner_optimizer"] = run.partner_opt.state_dict()
-    torch.save(state, last / "trainer_state.pt")
+    _save(run, run.out / "last", {**run.extra, "iter": run.it}, state)
 
 
 # ----------------------------------------------------------------------------- updates
@@ -531,7 +534,8 @@ def main(args: argparse.Namespace) -> int:
     data = getattr(args, "data", None)
     guide = getattr(args, "guide", None) or cfg.guide
     questioner = getattr(args, "questioner", None) or cfg.questioner
-    summary = train(cfg, nav, guide, questioner, Path(args.out), Path(data) if data else None)
+    with claim_out(args.out, "finetune"):
+        summary = train(cfg, nav, guide, questioner, Path(args.out), Path(data) if data else None)
     print(
         json.dumps({k: v for k, v in summary.items() if k != "evals"} | {"last_eval": summary["evals"][-1]})
     )

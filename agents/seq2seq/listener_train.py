@@ -173,15 +173,18 @@ def fit(cfg: ListenerConfig, data_dir: Path | None, out: Path) -> dict[str, Any]
         opt.load_state_dict(state["optimizer"])
     pool = start_ckpt / "train_pairs.jsonl"
 
+    def copy_pool(folder: Path) -> None:
+        if pool.is_file():
+            (folder / "train_pairs.jsonl").write_text(pool.read_text())
+
     def save(folder: Path, extra: dict, with_state: bool) -> None:
         _save(
             model,
             folder,
             dict(info, **extra),
             dict(state, optimizer=opt.state_dict()) if with_state else None,
+            also=copy_pool,
         )
-        if pool.is_file():
-            (folder / "train_pairs.jsonl").write_text(pool.read_text())
 
     listener = LISTENERS[cfg.listener]
     if not resumed:

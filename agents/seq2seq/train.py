@@ -27,6 +27,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,7 +35,16 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.config import check_lr_schedule, config_to_dict, describe_config, field_docs, load_config, lr_at
+from agents.checkpoints import writing_folder
+from agents.config import (
+    check_lr_schedule,
+    claim_out,
+    config_to_dict,
+    describe_config,
+    field_docs,
+    load_config,
+    lr_at,
+)
 from agents.seq2seq.data import (
     GUIDE,
     QUESTIONER,
@@ -272,19 +282,25 @@ def _model_config(cfg: TrainConfig) -> Seq2SeqConfig:
     return Seq2SeqConfig(**{k: v for k, v in dataclasses.asdict(cfg).items() if k in names})
 
 
-def _save(model: Seq2SeqModel, folder: Path, info: dict, state: dict | None = None) -> None:
-    """Write a checkpoint atomically enough for resuming: into a temp folder, then rename."""
-    import shutil
-
-    tmp = folder.with_name(folder.name + ".tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    model.save_pretrained(tmp, extra={"train_info": info})
-    if state is not None:
-        torch.save(state, tmp / "trainer_state.pt")
-    if folder.exists():
-        shutil.rmtree(folder)
-    tmp.rename(folder)
+def _save(
+    model: Seq2SeqModel,
+    folder: Path,
+    info: dict,
+    state: dict | None = None,
+    human: list[Example] | None = None,
+    also: Callable[[Path], None] | None = None,
+) -> None:
+    """Write a checkpoint atomically (:func:`agents.checkpoints.writing_folder`): the model, the trainer
+    ``state``, the retrieval pool of the ``human`` pairs and whatever ``also(tmp)`` adds go into a
+    temporary folder that then replaces ``folder``, so a kill leaves the old checkpoint or the new one."""
+    with writing_folder(folder) as tmp:
+        model.save_pretrained(tmp, extra={"train_info": info})
+        if state is not None:
+            torch.save(state, tmp / "trainer_state.pt")
+        if human is not None:
+            _write_retrieval_pool(tmp, human)
+        if also is not None:
+            also(tmp)
 
 
 def _write_retrieval_pool(folder: Path, examples: list[Example]) -> None:
@@ -421,8 +437,8 @@ def _validate(run: _Run, phase: _Phase, done: int, losses: list[float], t0: floa
         state["phase_best"] = val
         if final:
             state["best"] = val
-            _save(run.model, run.out / "best", dict(run.info, step=done, val_loss=val, phase=phase.name))
-            _write_retrieval_pool(run.out / "best", run.human)
+            info = dict(run.info, step=done, val_loss=val, phase=phase.name)
+            _save(run.model, run.out / "best", info, human=run.human)
 
 
 def _train_phase(run: _Run, k_phase: int, phase: _Phase, start: int, final: bool) -> None:
@@ -459,8 +475,7 @@ def _train_phase(run: _Run, k_phase: int, phase: _Phase, start: int, final: bool
                 run.log(f"{phase.name}: time budget spent after {done - start} of {phase.steps} steps")
                 state["step"] = end
                 run.bar.update(end - done)
-            _save(model, last, dict(run.info, step=done, phase=phase.name), state)
-            _write_retrieval_pool(last, run.human)
+            _save(model, last, dict(run.info, step=done, phase=phase.name), state, human=run.human)
             if out_of_time:
                 break
 
@@ -501,13 +516,12 @@ def train(cfg: TrainConfig, out: Path, data_dir: Path | None = None, progress: b
         if state["step"] < start + phase.steps:
             _train_phase(run, k_phase, phase, start, final=k_phase == len(phases) - 1)
             if phase.name == "pretrain":
-                _save(model, out / "pretrained", dict(info, step=start + phase.steps, phase=phase.name))
-                _write_retrieval_pool(out / "pretrained", human)
+                meta = dict(info, step=start + phase.steps, phase=phase.name)
+                _save(model, out / "pretrained", meta, human=human)
         start += phase.steps
     bar.close()
     if not best_dir.exists():  # no finite validation loss: keep the last model
-        _save(model, best_dir, dict(info, step=state["step"], phase=phases[-1].name))
-        _write_retrieval_pool(best_dir, human)
+        _save(model, best_dir, dict(info, step=state["step"], phase=phases[-1].name), human=human)
     log(f"done: best checkpoint {best_dir} (val loss {state['best']:.3f})")
     return best_dir
 
@@ -525,7 +539,8 @@ def _main(args: Any, role: str) -> int:
             raise ScenarioError(f"{args.config}: role {cfg.role!r}, but this is `gameplay train {role}`")
         cfg = dataclasses.replace(cfg, role=role)
     data = Path(args.data).expanduser() if getattr(args, "data", None) else None
-    train(cfg, Path(args.out), data)
+    with claim_out(args.out, role):
+        train(cfg, Path(args.out), data)
     return 0
 
 

@@ -26,8 +26,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -39,6 +37,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from agents.checkpoints import writing_folder
 from agents.config import changed_fields, config_to_dict, run_trainer
 from agents.visitron.features import N_VIEWS
 from agents.visitron.model import VISUAL_PROJECTION, VisitronConfig, VisitronNavigator, build_model
@@ -244,17 +243,12 @@ def save_encoder(model: PretrainModel, tokenizer: Any, path: Path, info: dict) -
     visual projection and ``pretrain_info.json``, through a temporary folder."""
     from safetensors.torch import save_file
 
-    tmp = path.with_name(path.name + ".tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    model.nav.bert.save_pretrained(str(tmp))
-    tokenizer.save_pretrained(str(tmp))
-    vis = {k: v.detach().contiguous().cpu() for k, v in model.nav.vis_proj.state_dict().items()}
-    save_file(vis, str(tmp / VISUAL_PROJECTION), metadata={"format": "pt"})
-    (tmp / "pretrain_info.json").write_text(json.dumps(info, indent=2) + "\n")
-    if path.exists():
-        shutil.rmtree(path)
-    os.replace(tmp, path)
+    with writing_folder(path) as tmp:
+        model.nav.bert.save_pretrained(str(tmp))
+        tokenizer.save_pretrained(str(tmp))
+        vis = {k: v.detach().contiguous().cpu() for k, v in model.nav.vis_proj.state_dict().items()}
+        save_file(vis, str(tmp / VISUAL_PROJECTION), metadata={"format": "pt"})
+        (tmp / "pretrain_info.json").write_text(json.dumps(info, indent=2) + "\n")
     return path
 
 
@@ -359,20 +353,14 @@ def _checkpoint(run: _Run, it: int, ema: dict[str, float]) -> None:
     trainer["history"].append(row)
     trainer["iter"] = it
     _log(run.out, row)
-    tmp = last.with_name("last.tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
     state = {
         "model": model.state_dict(),
         "optimizer": run.opt.state_dict(),
         "scheduler": run.sched.state_dict(),
         "trainer": trainer,
     }
-    torch.save(state, tmp / "trainer_state.pt")
-    if last.exists():
-        shutil.rmtree(last)
-    os.replace(tmp, last)
+    with writing_folder(last) as tmp:
+        torch.save(state, tmp / "trainer_state.pt")
     save_encoder(
         model, run.tokenizer, run.out / "encoder", {**run.run_info, "iter": it, "history": trainer["history"]}
     )

@@ -20,9 +20,7 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import random
-import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -33,9 +31,11 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from agents.checkpoints import writing_folder
 from agents.config import (
     changed_fields,
     check_lr_schedule,
+    claim_out,
     config_to_dict,
     describe_config,
     load_config,
@@ -251,15 +251,10 @@ def _save(
     model: VisitronNavigator, tokenizer: Any, path: Path, extra: dict, trainer: dict | None = None
 ) -> None:
     """Write a checkpoint to ``path`` through a temporary folder (a crash never leaves half a checkpoint)."""
-    tmp = path.with_name(path.name + ".tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    model.save_pretrained(tmp, tokenizer, extra=extra)
-    if trainer is not None:
-        torch.save(trainer, tmp / "trainer_state.pt")
-    if path.exists():
-        shutil.rmtree(path)
-    os.replace(tmp, path)
+    with writing_folder(path) as tmp:
+        model.save_pretrained(tmp, tokenizer, extra=extra)
+        if trainer is not None:
+            torch.save(trainer, tmp / "trainer_state.pt")
 
 
 def _log(out: Path, row: dict) -> None:
@@ -569,6 +564,7 @@ def main(args: argparse.Namespace) -> int:
         print("gameplay train navigator: --out DIR is required", file=sys.stderr)
         return 2
     cfg = load_config(NavigatorTrainConfig, args.config, getattr(args, "overrides", None))
-    summary = train(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
+    with claim_out(args.out, "navigator"):
+        summary = train(cfg, default_data_dir(getattr(args, "data", None)), Path(args.out))
     print(json.dumps(summary))
     return 0

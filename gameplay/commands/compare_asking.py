@@ -354,32 +354,35 @@ def compare_asking(
     n_resamples: int = 2000,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Play the grid (resuming what ``out`` already holds) and write its table, plot and areas."""
+    """Play the grid (resuming what ``out`` already holds) and write its table, plot and areas, holding
+    ``out``'s lock: while another live process holds it, this raises :class:`gameplay.lock.FolderInUse`."""
+    from gameplay.lock import folder_lock
     from gameplay.tournament.runner import run_tournament
     from gameplay.tournament.store import ResultStore
 
     spec = grid_spec(points, navigator, guide, questioner, games, seeds, dict(rules or {}))
-    summary = run_tournament(
-        spec, out, data_dir=data_dir, workers=workers, batch_size=batch_size, progress=progress
-    )
-    with ResultStore.read(out) as store:
-        rows = store.rows(["lineup", "scenario", "game_id", "seed", *METRICS])
-    table = summarise(rows, points, n_resamples)
-    result = {
-        "navigator": navigator,
-        "guide": guide,
-        "questioner": questioner,
-        "games": games,
-        "seeds": seeds,
-        "rules": dict(rules or {}),
-        "reference": REFERENCE,
-        "points": table,
-        "pareto": pareto_front(table),
-        "areas": family_areas(table),
-        "run": summary.to_dict(),
-    }
-    result["files"] = [p.name for p in write_outputs(Path(out), result)]
-    return result
+    with folder_lock(out, "gameplay compare-asking"):  # run_tournament re-enters it
+        summary = run_tournament(
+            spec, out, data_dir=data_dir, workers=workers, batch_size=batch_size, progress=progress
+        )
+        with ResultStore.read(out) as store:
+            rows = store.rows(["lineup", "scenario", "game_id", "seed", *METRICS])
+        table = summarise(rows, points, n_resamples)
+        result = {
+            "navigator": navigator,
+            "guide": guide,
+            "questioner": questioner,
+            "games": games,
+            "seeds": seeds,
+            "rules": dict(rules or {}),
+            "reference": REFERENCE,
+            "points": table,
+            "pareto": pareto_front(table),
+            "areas": family_areas(table),
+            "run": summary.to_dict(),
+        }
+        result["files"] = [p.name for p in write_outputs(Path(out), result)]
+        return result
 
 
 def _list(text: str | None, flag: str, kind: type, default: Sequence[Any]) -> tuple[Any, ...]:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from gameplay.lock import folder_lock
 from gameplay.tournament.spec import Lineup, TournamentSpec, episode_seed
 from gameplay.tournament.store import EpisodeKey, ResultStore
 from scenarios.errors import ScenarioError
@@ -333,14 +334,15 @@ def run_tournament(
 
     ``data_dir`` overrides the spec's ``data``. ``workers`` is the number of processes (``local``;
     1 plays in this process) or actors (``ray``; None: one per CPU of the cluster). Rows are committed
-    one task (``chunk_size`` episodes, default ``2 * batch_size``) at a time.
+    one task (``chunk_size`` episodes, default ``2 * batch_size``) at a time. The run holds
+    ``out_dir``'s lock (:func:`gameplay.lock.folder_lock`): while another live process holds it, this
+    raises :class:`gameplay.lock.FolderInUse` before anything is played.
     """
     log = sys.stderr if log is None else log
     workers = _check_backend(backend, workers, batch_size)
     data = _resolve_data(data_dir if data_dir is not None else spec.data)
     t0 = time.perf_counter()
-    store = ResultStore.open(out_dir, spec)
-    try:
+    with folder_lock(out_dir, "gameplay tournament run"), ResultStore.open(out_dir, spec) as store:
         game_sets = _load_game_sets(spec, data)
         tasks, total = _plan_tasks(spec, store, game_sets, chunk_size or max(1, 2 * batch_size))
         todo = sum(len(t.episodes) for t in tasks)
@@ -369,8 +371,6 @@ def run_tournament(
             file=log,
         )
         return summary
-    finally:
-        store.close()
 
 
 def _check_backend(backend: str, workers: int | None, batch_size: int) -> int | None:

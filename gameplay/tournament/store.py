@@ -4,7 +4,7 @@ Rows are keyed by (lineup, scenario, game_id, seed) (``seed`` is the seed index,
 environment seed derived from it) and written with ``INSERT OR IGNORE`` in small transactions (WAL
 journal), so a run killed at any moment loses only the episodes it had not committed yet, and a rerun
 plays exactly those. The ``meta`` table holds the spec hash and text: a directory belongs to one spec.
-Only one process (the runner's parent) writes.
+Only one process (the runner's parent) writes: the runner holds the folder's lock (:mod:`gameplay.lock`).
 """
 
 from __future__ import annotations

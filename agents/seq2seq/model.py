@@ -380,36 +380,31 @@ class Seq2SeqModel(nn.Module):
             batch = {k: v.repeat_interleave(repeat, 0) for k, v in batch.items()}
             enc.last_hidden_state = enc.last_hidden_state.repeat_interleave(repeat, 0)
             mask = mask.repeat_interleave(repeat, 0)
+        # Decode in the index space of the output vocabulary (plus [CLS] and [PAD]): the logits, the
+        # masks and the argmax of every step are K wide instead of the tokenizer's 30k, and a row's
+        # answer is the same (the other tokens could never be generated).
+        sub = torch.unique(torch.cat([self.output_ids, torch.tensor([tok.cls_token_id, tok.pad_token_id])]))
+        pos = {int(t): k for k, t in enumerate(sub.tolist())}
+        out_pos = torch.tensor([pos[int(t)] for t in self.output_ids])  # (K,) the output tokens in sub
         gen = GenerationConfig(
             max_new_tokens=int(max_new_tokens or self.config.max_target_len),
             min_new_tokens=max(1, int(min_new_tokens)),
             num_beams=num_beams if method == "beam" else 1,
             do_sample=False,
-            decoder_start_token_id=tok.cls_token_id,
-            bos_token_id=tok.cls_token_id,
-            eos_token_id=tok.sep_token_id,
-            pad_token_id=tok.pad_token_id,
-            suppress_tokens=self._special,
+            decoder_start_token_id=pos[tok.cls_token_id],
+            bos_token_id=pos[tok.cls_token_id],
+            eos_token_id=pos[tok.sep_token_id],
+            pad_token_id=pos[tok.pad_token_id],
+            suppress_tokens=[pos[tok.cls_token_id], pos[tok.pad_token_id]],
         )
-        processors = LogitsProcessorList([_VocabMask(self.output_mask)])
+        processors = LogitsProcessorList()
         if method == "sample":
-            processors.append(
-                _SeededSampler(_generators(seed, len(mask)), temperature, top_p, self.output_ids)
-            )
-        full_head = self.bart.lm_head
-        self.bart.lm_head = _OutputHead(
-            full_head.weight, self.output_ids
-        )  # logits of the output vocabulary only
-        try:
-            with self.decoder_context(batch):
-                out = self.bart.generate(
-                    encoder_outputs=enc,
-                    attention_mask=mask,
-                    generation_config=gen,
-                    logits_processor=processors,
-                )  # (B * repeat, U)
-        finally:
-            self.bart.lm_head = full_head
+            processors.append(_SeededSampler(_generators(seed, len(mask)), temperature, top_p, out_pos))
+        with self.decoder_context(batch), _in_sub_vocabulary(self.bart, sub):
+            out = self.bart.generate(
+                encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
+            )  # (B * repeat, U) indices into sub
+        out = sub[out]  # token ids
         self.train(was_training)
         texts = [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
         if not return_ids:
@@ -491,29 +486,41 @@ def read_checkpoint_meta(folder: str | Path) -> dict:
 
 
 # ----------------------------------------------------------------------------- sampling
-class _VocabMask:
-    """A logits processor that rules out the tokens outside the output vocabulary."""
+class _SubHead(nn.Module):
+    """The LM head while generating: the logits of the tokens ``sub`` only, (B, U, D) -> (B, U, K)."""
 
-    def __init__(self, mask: torch.Tensor):
-        self.bias = torch.where(mask, 0.0, float("-inf"))  # (V,)
-
-    def __call__(self, input_ids: torch.Tensor, scores: torch.Tensor) -> torch.Tensor:
-        return scores + self.bias.to(scores.dtype)
-
-
-class _OutputHead(nn.Module):
-    """The LM head while generating: logits of the output vocabulary ``ids`` (K of the V tokens), -inf
-    elsewhere. The tokens outside can never be generated anyway (:class:`_VocabMask`), and the (B, V)
-    product over all 30k tokens was most of a decoding step."""
-
-    def __init__(self, weight: torch.Tensor, ids: torch.Tensor):
+    def __init__(self, weight: torch.Tensor, sub: torch.Tensor):
         super().__init__()
-        self.weight, self.ids = weight, ids  # (V, D), (K,)
+        self.weight, self.sub = weight, sub  # (V, D), (K,)
 
-    def forward(self, hidden: torch.Tensor) -> torch.Tensor:  # (B, U, D) -> (B, U, V)
-        sub = hidden @ self.weight[self.ids].T  # (B, U, K)
-        out = hidden.new_full((*hidden.shape[:-1], self.weight.shape[0]), float("-inf"))
-        return out.index_copy_(-1, self.ids, sub)
+    def forward(self, hidden: torch.Tensor) -> torch.Tensor:
+        return hidden @ self.weight[self.sub].T
+
+
+class _SubEmbedding(nn.Module):
+    """The decoder's token embedding while generating: index k of ``sub`` embeds as token ``sub[k]``."""
+
+    def __init__(self, embed: nn.Module, sub: torch.Tensor):
+        super().__init__()
+        self.embed, self.sub = embed, sub
+
+    def forward(self, ids: torch.Tensor) -> torch.Tensor:
+        return self.embed(self.sub[ids])
+
+
+@contextlib.contextmanager
+def _in_sub_vocabulary(bart: nn.Module, sub: torch.Tensor) -> Iterator[None]:
+    """While inside, ``bart`` reads and writes indices into ``sub`` instead of token ids: its LM head,
+    final logits bias and decoder token embedding are the ``sub`` rows of its own."""
+    decoder = bart.model.decoder
+    head, bias, embed = bart.lm_head, bart.final_logits_bias, decoder.embed_tokens
+    bart.lm_head = _SubHead(head.weight, sub)
+    bart.final_logits_bias = bias[:, sub]
+    decoder.embed_tokens = _SubEmbedding(embed, sub)
+    try:
+        yield
+    finally:
+        bart.lm_head, bart.final_logits_bias, decoder.embed_tokens = head, bias, embed
 
 
 class _SeededSampler:

@@ -141,28 +141,32 @@ def test_reranking_says_the_candidate_the_listener_follows_best(guide_dir):
     assert ranked.act(obs[2:3], slots=[2]) == best[2:3]
 
 
-def test_generation_computes_the_output_vocabulary_only_and_repeats_without_reencoding(guide_dir):
-    from agents.seq2seq.model import Seq2SeqModel, _OutputHead
+def test_generation_runs_in_the_output_vocabulary_and_repeats_without_reencoding(guide_dir):
+    from agents.seq2seq.model import Seq2SeqModel, _in_sub_vocabulary
 
     ckpt, examples = guide_dir
     m = Seq2SeqModel.from_pretrained(ckpt).eval()
+    sub = m.output_ids[:7]
     h = torch.randn(3, 5, m.config.d_model)
-    full = m.bart.lm_head(h)  # (3, 5, V)
-    sub = _OutputHead(m.bart.lm_head.weight, m.output_ids)(h)
-    ids = m.output_ids
-    assert torch.allclose(sub[..., ids], full[..., ids], atol=1e-5)
-    outside = torch.ones(full.shape[-1], dtype=torch.bool)
-    outside[ids] = False
-    assert torch.isinf(sub[..., outside]).all()
-    assert m.bart.lm_head.weight.shape[0] == full.shape[-1]  # the full head is back after generate
+    full = m.bart.lm_head(h) + m.bart.final_logits_bias  # (3, 5, V)
+    head, embed = m.bart.lm_head, m.bart.model.decoder.embed_tokens
+    with _in_sub_vocabulary(m.bart, sub):
+        small = m.bart.lm_head(h) + m.bart.final_logits_bias  # (3, 5, 7)
+        emb = m.bart.model.decoder.embed_tokens(torch.arange(7))
+    assert torch.allclose(small, full[..., sub], atol=1e-5)
+    assert torch.equal(emb, embed(sub))
+    assert m.bart.lm_head is head and m.bart.model.decoder.embed_tokens is embed  # put back
+    # greedy answers are the argmax over the output vocabulary, whatever the batch
     sources = [e.source for e in examples[:3]]
     feats = [e.features for e in examples[:3]]
+    assert m.generate(sources, feats) == [m.generate([s], [f])[0] for s, f in zip(sources, feats)]
     seeds = [11, 12, 13, 21, 22, 23, 31, 32, 33]
     once = m.generate(sources, feats, method="sample", seed=seeds, repeat=3)
     rows = [i for i in range(3) for _ in range(3)]
     dup = m.generate([sources[i] for i in rows], [feats[i] for i in rows], method="sample", seed=seeds)
     assert once == dup and len(once) == 9
-    assert type(m.bart.lm_head).__name__ == "Linear"
+    texts, ids = m.generate(sources, feats, return_ids=True)
+    assert all(bool(m.output_mask[row].all()) for row in ids)  # real token ids, all of the output vocabulary
 
 
 def test_rerank_options_are_checked(guide_dir):

@@ -172,6 +172,8 @@ def test_graph_resolves_from_imports_functions_type_checking_and_packages():
 def test_no_import_cycles():
     graph = _repo_graph()
     assert len(graph) > 50  # the files were found
+    assert "gameplay.aec" in graph["gameplay.navigator_env"]  # the bare env, from the third module
+    assert "gameplay.env" not in graph["gameplay.navigator_env"]
     bad = [_describe(graph, c) for c in cycles(graph) if c not in ALLOWED_CYCLES]
     assert not bad, "import cycles:\n" + "\n".join(bad)
 

@@ -1,81 +1,13 @@
-"""The import graph of :mod:`gameplay`: no module imports another that imports it back (function-level
-imports included), the public names stay where they were, and ``import gameplay.env`` stays light."""
+"""The env's public names stay where they were, and ``import gameplay.env`` stays light (the import
+graph itself, cycles included, is checked for every package in ``tests/test_import_graph.py``)."""
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def _modules() -> dict[str, Path]:
-    out = {}
-    for path in (ROOT / "gameplay").rglob("*.py"):
-        parts = path.relative_to(ROOT).with_suffix("").parts
-        out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
-    return out
-
-
-def _imports(name: str, path: Path, known: set[str]) -> set[str]:
-    """The gameplay modules that ``name`` imports anywhere in its body (``from a import b`` counts as
-    an import of ``a.b`` when that is a module)."""
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                module = ".".join(base + ([node.module] if node.module else []))
-            else:
-                module = node.module or ""
-            found.add(module)
-            found.update(f"{module}.{a.name}" for a in node.names)
-    return {m for m in found if m in known and m != name}
-
-
-def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """Strongly connected components of more than one module (Tarjan)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    out: list[list[str]] = []
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        for w in sorted(graph[v]):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in stack:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            comp = []
-            while True:
-                w = stack.pop()
-                comp.append(w)
-                if w == v:
-                    break
-            if len(comp) > 1:
-                out.append(sorted(comp))
-
-    for v in sorted(graph):
-        if v not in index:
-            visit(v)
-    return out
-
-
-def test_gameplay_has_no_import_cycles():
-    mods = _modules()
-    graph = {name: _imports(name, path, set(mods)) for name, path in mods.items()}
-    assert "gameplay.aec" in graph["gameplay.navigator_env"]  # the bare env, from the third module
-    assert "gameplay.env" not in graph["gameplay.navigator_env"]
-    assert _cycles(graph) == []
 
 
 def test_public_names_stay_importable_where_they_were():

@@ -80,7 +80,6 @@ def write_spec(
     first_seed: int = 0,
 ) -> dict:
     """The tournament spec of every (listener, guide, seed) lineup, plus each listener with no questions."""
-    from agents.dagger.houses import cvdn_spec
 
     lineups: list[dict[str, Any]] = [
         {"name": "explorer.0@none.0", "navigator": "target-only", "mode": "general", "asking": "never"}
@@ -103,23 +102,10 @@ def write_spec(
                         "guide": spec,
                     }
                 )
-    houses = test_houses(data_dir, part)
-    houses = houses[:limit] if limit > 0 else houses
-    spec = {
-        "name": "guide-scorecard",
-        "description": f"guides x listeners, regular every:4, CVDN games of the {len(houses)} {part} houses",
-        "scenarios": [cvdn_spec(houses)],
-        "seeds": 1,
-        "mode": "regular",
-        "ask_every": 4,
-        "lookahead": LOOKAHEAD,
-        "max_steps": 40,
-        "action_space": "viewpoint",
-        "lineups": lineups,
-    }
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(yaml.safe_dump(spec, sort_keys=False))
-    return spec
+    rules = {"mode": "regular", "ask_every": 4}
+    return _write_spec(
+        "guide-scorecard", "guides x listeners, regular every:4", rules, lineups, data_dir, out, part, limit
+    )
 
 
 def write_all_learned_spec(
@@ -135,7 +121,6 @@ def write_all_learned_spec(
     """The all-learned lineup (game-play VISITRON, its asking head, seq2seq questioner and guide, general
     mode; one lineup per guide seed) beside the all-scripted one (follower, template questioner and
     guide, regular every:4), the same navigator with template partners, and the navigator never asking."""
-    from agents.dagger.houses import cvdn_spec
 
     nav = f"visitron:{navigator}"
     lineups: list[dict[str, Any]] = [
@@ -153,16 +138,34 @@ def write_all_learned_spec(
                 "guide": guide,
             }
         )
+    rules = {"mode": "general", "ask_every": 4, "max_turns": 20}
+    return _write_spec(
+        "all-learned", "all-learned vs all-scripted lineups", rules, lineups, data_dir, out, part, limit
+    )
+
+
+def _write_spec(
+    name: str,
+    what: str,
+    rules: dict[str, Any],
+    lineups: list[dict[str, Any]],
+    data_dir: Path,
+    out: Path,
+    part: str,
+    limit: int,
+) -> dict:
+    """Write (and return) the tournament spec of ``lineups`` on the CVDN games of the navigator's
+    ``part`` houses (the first ``limit``), one episode each, under ``rules``."""
+    from agents.dagger.houses import cvdn_spec
+
     houses = test_houses(data_dir, part)
     houses = houses[:limit] if limit > 0 else houses
     spec = {
-        "name": "all-learned",
-        "description": f"all-learned vs all-scripted lineups, CVDN games of the {len(houses)} {part} houses",
+        "name": name,
+        "description": f"{what}, CVDN games of the {len(houses)} {part} houses",
         "scenarios": [cvdn_spec(houses)],
         "seeds": 1,
-        "mode": "general",
-        "ask_every": 4,
-        "max_turns": 20,
+        **rules,
         "lookahead": LOOKAHEAD,
         "max_steps": 40,
         "action_space": "viewpoint",

@@ -9,7 +9,6 @@ the dialog last changed; the decoder sees the current one at every step. ``actio
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +18,7 @@ import numpy as np
 import torch
 
 from agents.checkpoints import resolve_checkpoint
-from agents.precision import resolve_bf16
+from agents.precision import autocast, resolve_bf16
 from agents.scripted.common import ActionSpaceError
 from agents.visitron.features import (
     StepBatch,
@@ -207,9 +206,6 @@ class VisitronNavigatorPolicy:
                 f"visitron navigator: observation features of shape {f}, the checkpoint expects (36, {self.cfg.feature_dim})"
             )
 
-    def _autocast(self):
-        return torch.autocast("cpu", dtype=torch.bfloat16) if self.bf16 else contextlib.nullcontext()
-
     @torch.no_grad()
     def _encode(self, observations: Sequence[Mapping[str, Any]], sl: list[int]) -> None:
         """Encode the slots whose (target, dialog) changed; a new episode's decoder starts from [CLS]."""
@@ -234,7 +230,7 @@ class VisitronNavigatorPolicy:
                 visual_tokens(o["observation"], float(st[2]), float(st[3]), key[0], cfg.target_channel)
             )
         batch = collate_text(items, vis)
-        with self._autocast():
+        with autocast(self.bf16):
             enc = self.model.encode(batch)
             init = self.model.init_state(enc)
         for j, (_, s, key) in enumerate(todo):
@@ -274,7 +270,7 @@ class VisitronNavigatorPolicy:
             use_target=self.cfg.target_channel,
             visited=visited_flags(mems, observations),
         ).to_torch()
-        with self._autocast():
+        with autocast(self.bf16):
             out = self.model.decode_step(ctx, cmask, step, state)
         out.state.h, out.state.c = out.state.h.float(), out.state.c.float()
         probs = torch.softmax(out.logits.float(), dim=-1).numpy().astype(np.float64)

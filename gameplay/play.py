@@ -72,10 +72,13 @@ class BatchRunner:
         episodes: Iterable[Episode],
         on_record: Callable[[Episode, EpisodeRecord], None] | None = None,
         on_start: Callable[[Any, Episode], None] | None = None,
+        on_step: Callable[[int, Any, str, Any], None] | None = None,
     ) -> list[EpisodeRecord]:
         """Play every (game, seed) episode; records come back in input order (and go to ``on_record``
         as each episode ends). ``on_start(env, episode)`` runs right after each episode's reset, before
-        any policy sees it: a fixed-dialog evaluation sets ``env.game.dialog_text`` there."""
+        any policy sees it: a fixed-dialog evaluation sets ``env.game.dialog_text`` there.
+        ``on_step(slot, env, agent, action)`` runs right after each step, before a finished episode's
+        slot is given the next one: a trainer reads ``env.rewards[agent]`` and ``env.game`` there."""
         todo = list(episodes)
         results: list[EpisodeRecord | None] = [None] * len(todo)
         nxt = 0
@@ -113,6 +116,8 @@ class BatchRunner:
                 actions = policies[agent].act(obs, infos, slots)
                 for s, e, a in zip(slots, envs, actions):
                     e.step(a)
+                    if on_step is not None:
+                        on_step(s, e, agent, a)
                     if e.game.done:
                         rec = e.infos[agent]["record"]
                         job = slot_job[s]

@@ -150,78 +150,113 @@ def replay_human(
     """Walk the frozen navigator along each game's human trajectory; one labelled step per node but the
     last (label 1 = the human asked there, :func:`scenarios.datasets.asking_labels`).
 
-    The encoder is rerun when the visible dialog changes (with the panorama and tags of that node), the
-    decoder state starts from the first encoding's [CLS] and advances with the human's moves, exactly as
-    :class:`agents.visitron.policy.VisitronNavigatorPolicy` does in play. ``inputs``
-    (:class:`agents.asking.head.HeadInputs`) says what else each step gets: the dialog clock
+    The games are played by :meth:`agents.visitron.data.Simulator.walk` (the env's observations),
+    each on its own. The encoder is rerun when the visible dialog changes (with the panorama and tags
+    of that node), the decoder state starts from the first encoding's [CLS] and advances with the
+    human's moves, exactly as :class:`agents.visitron.policy.VisitronNavigatorPolicy` does in play.
+    ``inputs`` (:class:`agents.asking.head.HeadInputs`) says what else each step gets: the dialog clock
     (:func:`agents.asking.head.timing_row`) of the human dialog before it, the navigator's uncertainty.
     """
-    from agents.asking.head import timing_row
-    from agents.visitron.data import NavExample, encoder_batch, encoder_inputs, teacher_toward
-    from agents.visitron.features import featurize_steps, new_memories, visited_flags
-    from agents.visitron.model import DecoderState
-    from scenarios.datasets import asking_labels
+    from agents.visitron.data import NavExample
 
-    cfg = model.config
-    if cfg.action_space != "viewpoint":
+    if model.config.action_space != "viewpoint":
         raise ScenarioError(
             "the asking head is trained for viewpoint-selection navigators (action_space 'viewpoint')"
         )
     model.eval()
     inputs = inputs or HeadInputs()
-    xs: list[torch.Tensor] = []
-    ys: list[int] = []
-    gids: list[str] = []
+    replays = []
     for game in games:
         path = list(game.human_path)
         if len(path) < 2:
             continue
         if any(a == b for a, b in zip(path, path[1:])):
             raise ScenarioError(f"game {game.game_id}: the human trajectory repeats a viewpoint in a row")
-        labels = asking_labels(game)
-        ex = NavExample("ndh", game.scan, game.target, "", tuple(path), game.start_heading, game.end_panos)
-        st = sim.state(ex, "viewpoint", goal="end_panos")
-        g = st.graph
-        ctx = cmask = state = None
-        key = None
+        replays.append(_HumanReplay(model, tokenizer, inputs, game))
+    examples = [
+        NavExample("ndh", g.scan, g.target, "", tuple(g.human_path), g.start_heading, g.end_panos)
+        for g in (r.game for r in replays)
+    ]
 
-        mems = new_memories(cfg, 1)
-        for t in range(len(path) - 1):
-            obs = sim.observe(st)
-            tags = st.tags_by_direction()
-            step = featurize_steps(
-                [obs], "viewpoint", use_target=cfg.target_channel, visited=visited_flags(mems, [obs])
-            ).to_torch()
-            for after in (False, True):
-                dialog = visible_dialog(game, t, after)
-                if after and dialog == key:
-                    break  # nothing was asked here: the move uses the same decoder step
-                if dialog != key:
-                    item = encoder_inputs(tokenizer, cfg, game.target, dialog, tags, obs)
-                    enc = model.encode(encoder_batch(tokenizer, cfg, [item]))
-                    ctx, cmask, key = enc.context, enc.mask, dialog
-                    if state is None:
-                        state = model.init_state(enc)
-                out = model.decode_step(ctx, cmask, step, state)
-                if not after:
-                    asked = [k for k in game.ask_nodes if k < t]
-                    clock = (
-                        torch.tensor([timing_row(t, len(asked), max(asked, default=-1))])
-                        if inputs.timer is not None
-                        else None
-                    )
-                    probs = torch.softmax(out.logits.float(), dim=-1).masked_fill(~step.mask, 0.0).numpy()
-                    xs.append(inputs.assemble(out.attended.float(), probs, clock)[0])
-                    ys.append(labels[t])
-                    gids.append(game.game_id)
-            a = teacher_toward(st, g.idx(path[t + 1]))
-            state = DecoderState(out.state.h, out.state.c, model.next_prev(step, torch.tensor([a])))
-            if mems is not None:
-                mems[0].moved(obs, a)
-            st.apply(a)
+    def decide(slots: list[int], states: list[Any], obs: list[dict], infos: list[dict]) -> list[int]:
+        return [replays[k].step(st, o) for k, st, o in zip(slots, states, obs)]
+
+    sim.walk(examples, "viewpoint", decide, goal="end_panos")
+    xs = [x for r in replays for x in r.xs]
     if not xs:
-        return LabelledSteps.empty(inputs.width(cfg.decoder_hidden))
+        return LabelledSteps.empty(inputs.width(model.config.decoder_hidden))
+    ys = [y for r in replays for y in r.ys]
+    gids = [r.game.game_id for r in replays for _ in r.xs]
     return LabelledSteps(torch.stack(xs), torch.tensor(ys, dtype=torch.float32), gids)
+
+
+class _HumanReplay:
+    """One game of :func:`replay_human`: the human's moves, and a labelled step at each node but the last."""
+
+    def __init__(self, model: Any, tokenizer: Any, inputs: Any, game: Game):
+        from agents.visitron.features import new_memories
+        from scenarios.datasets import asking_labels
+
+        self.model, self.tokenizer, self.inputs, self.game = model, tokenizer, inputs, game
+        self.labels = asking_labels(game)
+        self.t = 0  # the node reached
+        self.ctx = self.cmask = self.state = self.key = None
+        self.mems = new_memories(model.config, 1)
+        self.xs: list[torch.Tensor] = []
+        self.ys: list[int] = []
+
+    def step(self, st: Any, obs: dict) -> int:
+        """The human's move at node ``t`` (STOP at the last node), after labelling the step."""
+        from agents.visitron.data import teacher_toward
+        from agents.visitron.features import featurize_steps, visited_flags
+        from agents.visitron.model import DecoderState
+
+        path, t, model = self.game.human_path, self.t, self.model
+        if t == len(path) - 1:
+            return teacher_toward(st, st.pos)  # STOP: the walk is over
+        step = featurize_steps(
+            [obs],
+            "viewpoint",
+            use_target=model.config.target_channel,
+            visited=visited_flags(self.mems, [obs]),
+        ).to_torch()
+        out = self._decide(t, obs, step)
+        a = teacher_toward(st, st.graph.idx(path[t + 1]))
+        self.state = DecoderState(out.state.h, out.state.c, model.next_prev(step, torch.tensor([a])))
+        if self.mems is not None:
+            self.mems[0].moved(obs, a)
+        self.t += 1
+        return a
+
+    def _decide(self, t: int, obs: dict, step: Any) -> Any:
+        """The decoder step at node ``t`` before asking (labelled), and after the exchange said there
+        (if any): the move is decided by the last of them."""
+        from agents.asking.head import timing_row
+        from agents.visitron.data import encoder_batch, encoder_inputs
+
+        model, cfg, game = self.model, self.model.config, self.game
+        for after in (False, True):
+            dialog = visible_dialog(game, t, after)
+            if after and dialog == self.key:
+                break  # nothing was asked here: the move uses the same decoder step
+            if dialog != self.key:
+                item = encoder_inputs(self.tokenizer, cfg, game.target, dialog, obs["tags"], obs)
+                enc = model.encode(encoder_batch(self.tokenizer, cfg, [item]))
+                self.ctx, self.cmask, self.key = enc.context, enc.mask, dialog
+                if self.state is None:
+                    self.state = model.init_state(enc)
+            out = model.decode_step(self.ctx, self.cmask, step, self.state)
+            if not after:
+                asked = [k for k in game.ask_nodes if k < t]
+                clock = (
+                    torch.tensor([timing_row(t, len(asked), max(asked, default=-1))])
+                    if self.inputs.timer is not None
+                    else None
+                )
+                probs = torch.softmax(out.logits.float(), dim=-1).masked_fill(~step.mask, 0.0).numpy()
+                self.xs.append(self.inputs.assemble(out.attended.float(), probs, clock)[0])
+                self.ys.append(self.labels[t])
+        return out
 
 
 # ----------------------------------------------------------------------------- training

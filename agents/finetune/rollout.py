@@ -1,8 +1,8 @@
 """Lockstep game-play of the navigator being fine-tuned (:mod:`agents.finetune.train`).
 
-Episodes are bare :class:`gameplay.state.GameState` games, one per slot; the partners are asked batched
-each round through the env's own observation builder (:class:`gameplay.observe.Observer`); the
-navigator decodes one batched step for the slots whose turn it is. What a training episode keeps of each decision depends on
+Episodes are played by :class:`gameplay.play.BatchRunner` on bare envs, one per slot, as ``gameplay
+play`` plays them: the partners are asked batched each round, and the navigator being trained
+(:class:`_Learner`) decodes one batched step for the slots whose turn it is. What a training episode keeps of each decision depends on
 ``keep``:
 
 - ``"graph"`` (A2C): the log-probability, value, entropy and imitation term with their autograd graph,
@@ -13,7 +13,7 @@ navigator decodes one batched step for the slots whose turn it is. What a traini
   minibatch of decisions (the encoder is frozen, so its cached context stays valid);
 - ``"none"`` (evaluation): nothing.
 
-Each ``GameState.apply`` is credited (:func:`_apply`) with the shaped reward of :class:`RewardTerms` to
+Each step is credited (:func:`_credit`, from the runner's ``on_step``) with the shaped reward of :class:`RewardTerms` to
 the slot's last decision. A :class:`~agents.finetune.partners.LearnablePartner` that samples leaves
 its utterances in ``slot.said`` with the index of the navigator decision that follows them.
 
@@ -33,7 +33,7 @@ metrics read, light and picklable (no GameState), so that a rollout worker in an
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -109,7 +109,7 @@ class RewardTerms:
     The env pays three of the terms itself (:meth:`rules` configures it): the reduction of the distance
     to the goal region at each move (1 per metre), ``success`` on a STOP whose navigation error is under
     :data:`gameplay.metrics.MARGIN` (the SR test of the metrics), and ``-question_cost`` per question.
-    :func:`_apply` re-weights the progress to ``progress`` per metre and charges ``no_stop`` when the
+    :func:`_credit` re-weights the progress to ``progress`` per metre and charges ``no_stop`` when the
     episode ends without a STOP (truncated)."""
 
     progress: float = 1.0
@@ -145,10 +145,12 @@ class StoredStep:
 
 
 class _Slot:
-    """One episode in flight: its GameState (``env``), the navigator's decoder state and its trajectory."""
+    """One episode in flight: its GameState (``env``, the game of the runner's env), the navigator's
+    decoder state and its trajectory."""
 
     def __init__(self, env: Any, rng: torch.Generator | None = None, index: int = 0):
         self.env = env
+        self.dist = 0.0 if env is None else float(env.goal_dist[env.pos])  # distance to the goal now
         self.index = index  # its place in the batch (the key of its dialog clock)
         self.rng = rng  # the episode's own sampling generator (None: greedy)
         self.key: tuple[str, str] | None = None
@@ -256,35 +258,82 @@ def play_batch(
     """Play ``episodes`` ((game index, seed)) in lockstep; each samples with its own generator (``rng``:
     one per episode, or one that seeds them; argmax when None) and asks with ``heads.ask`` when
     ``learn_asking``. ``keep`` says what each decision leaves for the loss (module docstring);
-    ``terms`` shapes the reward (default: the env's own). Returns the finished slots in input order."""
-    from gameplay.observe import Observer
+    ``terms`` shapes the reward (default: the env's own). Returns the finished slots in input order.
+
+    The episodes are played by :class:`gameplay.play.BatchRunner` on bare envs (one per episode), the
+    path of ``gameplay play`` and the tournaments; the navigator being trained is a policy of that
+    runner (:class:`_Learner`), and the shaped reward is credited from the runner's ``on_step`` hook."""
+    from gameplay.aec import raw_env
+    from gameplay.play import BatchRunner
     from gameplay.state import ASK
 
     inputs = heads.inputs() if heads is not None and learn_asking else None
-    play = _Play(model, tok, heads, rng is not None, learn_asking, keep, terms or RewardTerms(), ASK, inputs)
-    slots = _start(partners, games, features, rules, episodes, _episode_rngs(rng, len(episodes)))
-    observer = Observer(features, rules)  # what the env would show each role
+    terms = terms or RewardTerms()
+    play = _Play(model, tok, heads, rng is not None, learn_asking, keep, terms, ASK, inputs)
+    rngs = _episode_rngs(rng, len(episodes))
+    slots = [_Slot(None, r, k) for k, r in enumerate(rngs)]
+    for p in {id(p): p for p in partners.values()}.values():
+        if isinstance(p, LearnablePartner):
+            p.use_rngs(rngs if rngs and rngs[0] is not None else None)
+    policies = {"navigator": _Learner(play, slots), **_noted(partners, slots)}
+    rule_kw = {f.name: getattr(rules, f.name) for f in fields(rules)}
+    runner = BatchRunner(
+        lambda: raw_env(games=games, features=features, **rule_kw), policies, max(1, len(episodes))
+    )
+
+    def on_start(env: Any, episode: tuple[int, int]) -> None:
+        s = slots[env_slot[id(env)]]
+        s.env, s.dist = env.game, float(env.game.goal_dist[env.game.pos])
+
+    def on_step(k: int, env: Any, agent: str, action: Any) -> None:
+        _credit(slots[k], float(env.rewards[agent]), terms)
+
+    env_slot = {id(e): k for k, e in enumerate(runner.envs)}
     with torch.enable_grad() if keep == KEEP_GRAPH else torch.no_grad():
-        while True:
-            live = [i for i, s in enumerate(slots) if not s.env.done]
-            if not live:
-                break
-            by: dict[str, list[int]] = {}
-            for i in live:
-                by.setdefault(slots[i].env.current, []).append(i)
-            for role in ("questioner", "guide"):
-                idx = by.get(role, [])
-                if idx:
-                    obs = [observer.observe(slots[i].env, role) for i in idx]
-                    acts = partners[role].act(obs, [{} for _ in idx], idx)
-                    _note_said(partners[role], role, [slots[i] for i in idx])
-                    for i, a in zip(idx, acts):
-                        _apply(slots[i], a, play.terms)
-            idx = by.get("navigator", [])
-            if idx:
-                nav_obs = [observer.observe(slots[i].env, "navigator") for i in idx]
-                _navigate(play, [slots[i] for i in idx], nav_obs)
+        runner.run([(int(g), int(seed)) for g, seed in episodes], on_start=on_start, on_step=on_step)
     return slots
+
+
+class _Learner:
+    """The navigator being trained, as a :class:`~gameplay.play.BatchRunner` policy: each call is one
+    batched decoder step for the slots (batch index = episode index) whose navigator acts."""
+
+    def __init__(self, play: _Play, slots: list[_Slot]):
+        self.play, self.slots = play, slots
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        """Nothing to do: the slots were made for this batch."""
+
+    def act(
+        self, observations: Sequence[dict], infos: Sequence[dict] | None = None, slots: Sequence[int] = ()
+    ) -> list[int]:
+        oracles = [int(i["oracle_action"]) for i in infos] if infos else [-1] * len(observations)
+        return _navigate(self.play, [self.slots[k] for k in slots], list(observations), oracles)
+
+
+class _Noted:
+    """A partner as a BatchRunner policy that leaves a sampling learnable partner's utterances in its
+    slots (:func:`_note_said`). It hides ``gathers_batch``, so the rounds (and with them the
+    navigator's batches, on which its floats depend) are those of one lockstep round per turn."""
+
+    def __init__(self, partner: Any, slots: list[_Slot]):
+        self.partner, self.slots = partner, slots
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        self.partner.reset(seeds, slots)
+
+    def act(
+        self, observations: Sequence[dict], infos: Sequence[dict] | None = None, slots: Sequence[int] = ()
+    ) -> list[Any]:
+        acts = self.partner.act(observations, infos, slots)
+        _note_said(self.partner, [self.slots[k] for k in slots])
+        return acts
+
+
+def _noted(partners: dict[str, Any], slots: list[_Slot]) -> dict[str, _Noted]:
+    """The questioner and guide wrapped, one wrapper per distinct partner object (reset once each)."""
+    wrapped: dict[int, _Noted] = {}
+    return {r: wrapped.setdefault(id(p), _Noted(p, slots)) for r, p in partners.items() if r != "navigator"}
 
 
 def _episode_rngs(
@@ -301,46 +350,23 @@ def _episode_rngs(
     return list(rng)
 
 
-def _start(
-    partners: dict[str, Any],
-    games: Any,
-    features: Any,
-    rules: Any,
-    episodes: Sequence[tuple[int, int]],
-    rngs: list[torch.Generator | None],
-) -> list[_Slot]:
-    """A fresh slot per episode (with its generator); the partners reset on the episodes' seeds, and a
-    learnable one samples each slot with the slot's generator."""
-    from gameplay.state import GameState
-
-    slots = []
-    for k, ((g, _), rng) in enumerate(zip(episodes, rngs)):
-        game = games.games[g]
-        slots.append(_Slot(GameState(games.scene(game), game, rules, features), rng, k))
-    for p in {id(p): p for p in partners.values()}.values():
-        p.reset([seed for _, seed in episodes], list(range(len(episodes))))
-        if isinstance(p, LearnablePartner):
-            p.use_rngs(rngs if rngs and rngs[0] is not None else None)
-    return slots
-
-
-def _note_said(partner: Any, role: str, slots: list[_Slot]) -> None:
+def _note_said(partner: Any, slots: list[_Slot]) -> None:
     """Keep a sampling learnable partner's utterances, each with the index of the next navigator decision."""
     if isinstance(partner, LearnablePartner) and partner.sampling:
         for s, said in zip(slots, partner.last):
-            s.said.append((role, len(s.rewards), said))
+            s.said.append((partner.role, len(s.rewards), said))
 
 
-def _apply(s: _Slot, action: Any, terms: RewardTerms) -> None:
-    """Apply an action to the slot's game and credit the shaped reward (:class:`RewardTerms`): the env's
-    reward, its progress re-weighted, minus ``no_stop`` when this action ended the episode unstopped."""
+def _credit(s: _Slot, reward: float, terms: RewardTerms) -> None:
+    """Credit one step's shaped reward (:class:`RewardTerms`) to the slot's last decision: the env's
+    ``reward``, its progress re-weighted, minus ``no_stop`` when this step ended the episode unstopped."""
     env = s.env
-    before = float(env.goal_dist[env.pos])
-    r = env.apply(action)
-    r += (terms.progress - 1.0) * (before - float(env.goal_dist[env.pos]))
+    after = float(env.goal_dist[env.pos])
+    reward += (terms.progress - 1.0) * (s.dist - after)
+    s.dist = after
     if env.truncated:
-        r -= terms.no_stop
-    _reward(s, r)
+        reward -= terms.no_stop
+    _reward(s, reward)
 
 
 def _reward(s: _Slot, r: float) -> None:
@@ -439,9 +465,9 @@ def _ask_decisions(
     return ask
 
 
-def _oracle_target(s: _Slot, mask: torch.Tensor, ask_action: int) -> int:
-    """The oracle's action when the navigator could take it (a legal move), else -1."""
-    oracle = int(s.env.oracle_action())
+def _oracle_target(oracle: int, mask: torch.Tensor, ask_action: int) -> int:
+    """The oracle's action (the env's ``oracle_action`` info) when the navigator could take it (a legal
+    move), else -1."""
     ok = 0 <= oracle < mask.shape[0] and oracle != ask_action and bool(mask[oracle])
     return oracle if ok else -1
 
@@ -455,11 +481,12 @@ def _keep_move(
     value: Any,
     step: StepBatch,
     state: DecoderState,
+    oracle: int,
 ) -> None:
     """Keep a sampled move for the loss, as ``play.keep`` says (nothing in evaluation)."""
     if play.keep == KEEP_NONE:
         return
-    oracle = _oracle_target(s, step.mask[i], play.ask_action)
+    oracle = _oracle_target(oracle, step.mask[i], play.ask_action)
     if play.keep == KEEP_GRAPH:
         s.logps.append(logp[i, act])
         s.values.append(value[i])
@@ -471,8 +498,9 @@ def _keep_move(
     s.rewards.append(0.0)
 
 
-def _navigate(play: _Play, slots: list[_Slot], obs: list[dict]) -> None:
-    """One batched decoder step for the slots whose navigator acts: ask, or sample and apply a move."""
+def _navigate(play: _Play, slots: list[_Slot], obs: list[dict], oracles: Sequence[int]) -> list[int]:
+    """One batched decoder step for the slots whose navigator acts: each asks or samples a move; returns
+    the actions (``oracles``: the env's oracle action of each, the imitation target)."""
     model = play.model
     model.train(False)
     _encode(model, play.tok, slots, obs)
@@ -494,18 +522,20 @@ def _navigate(play: _Play, slots: list[_Slot], obs: list[dict]) -> None:
     ask = _ask_decisions(play, slots, obs, out.attended, probs, value, step, state)
     acts = _moves(play, slots, probs.detach())
     prev = model.next_prev(step, acts)
+    actions = []
     for i, s in enumerate(slots):
         if ask[i]:  # the move is re-decided after the answer, from the same decoder state
-            _apply(s, play.ask_action, play.terms)
+            actions.append(play.ask_action)
             continue
-        _keep_move(play, s, i, logp, int(acts[i]), value, step, state)
+        _keep_move(play, s, i, logp, int(acts[i]), value, step, state, oracles[i])
         if play.keep == KEEP_GRAPH:
             s.h, s.c, s.prev = out.state.h[i], out.state.c[i], prev[i]
         else:
             s.h, s.c, s.prev = out.state.h[i].detach(), out.state.c[i].detach(), prev[i].detach()
         if mems is not None:
             s.memory.moved(obs[i], int(acts[i]))
-        _apply(s, int(acts[i]), play.terms)
+        actions.append(int(acts[i]))
+    return actions
 
 
 def _moves(play: _Play, slots: list[_Slot], probs: torch.Tensor) -> torch.Tensor:

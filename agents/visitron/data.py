@@ -13,7 +13,7 @@ play featurize identically (:func:`agents.visitron.features.featurize_steps`).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +32,6 @@ from agents.visitron.features import (
 )
 from agents.visitron.model import VisitronConfig
 from gameplay.state import (
-    GameConfig,
     GameState,
 )
 from scenarios.datasets import NDHInstance, R2RPath
@@ -256,48 +255,115 @@ def cvdn_dialog_examples(
 
 
 # ----------------------------------------------------------------------------- simulation
+#: A fixed-path walk's navigator: ``decide(slots, states, observations, infos)`` -> one action per slot.
+Decide = Callable[[list[int], list[GameState], list[dict[str, Any]], list[dict[str, Any]]], list[int]]
+
+
 class Simulator:
-    """GameStates for examples, and the env's navigator observations of them."""
+    """Examples played as games of the env: :meth:`walk` steps them through
+    :class:`gameplay.play.BatchRunner` on bare envs (the path of ``gameplay play``), so the navigator
+    sees exactly the env's navigator observation and the env's oracle (its ``oracle_action`` info)."""
 
     def __init__(self, scenes: Mapping[str, Scene], features: Any = None):
         from scenarios.features import SemanticFeatures
 
         self.scenes = dict(scenes)
         self.features = features if features is not None else SemanticFeatures(self.scenes)
-        self._configs: dict[tuple[str, str], GameConfig] = {}
-        self._observers: dict[str, Any] = {}  # action space -> Observer
+        self._envs: dict[tuple[str, str, int], list[Any]] = {}  # (scan, action space, max_steps) -> envs
 
-    def config(self, scan: str, action_space: str) -> GameConfig:
-        key = (scan, action_space)
-        if key not in self._configs:
-            deg = max(1, self.scenes[scan].graph.max_degree)
-            self._configs[key] = GameConfig(
-                mode="general", action_space=action_space, max_steps=100_000, max_degree=deg
-            )
-        return self._configs[key]
-
-    def state(self, ex: NavExample, action_space: str, goal: str = "path") -> GameState:
-        """A GameState at the example's start; its goal is the path's end (``goal="path"``, for the
-        teacher) or the example's end panoramas (``"end_panos"``)."""
-        scene = self.scenes.get(ex.scan)
-        if scene is None:
+    def game(self, ex: NavExample, goal: str = "path") -> Game:
+        """The example as a game; its goal is the path's end (``goal="path"``, for the teacher) or the
+        example's end panoramas (``"end_panos"``). The id names the start and the goal, so that an env's
+        per-game tables are never those of another goal."""
+        if ex.scan not in self.scenes:
             raise ScenarioError(f"example from {ex.source} in scan {ex.scan!r}: no such scene loaded")
         ends = (ex.path[-1],) if goal == "path" else ex.end_panos
-        game = Game(
-            f"{ex.source}:{ex.scan}:{ex.inst_idx}", ex.scan, ex.target, ex.path[0], "", ends, ex.heading
+        gid = f"{ex.source}:{ex.scan}:{ex.inst_idx}|{ex.path[0]}>{','.join(ends)}"
+        return Game(gid, ex.scan, ex.target, ex.path[0], "", ends, ex.heading)
+
+    def walk(
+        self,
+        examples: Sequence[NavExample],
+        action_space: str,
+        decide: Decide,
+        goal: str = "path",
+        max_steps: int | None = None,
+    ) -> list[GameState]:
+        """Play each example as a game with ``decide`` as the navigator, all in one lockstep batch;
+        returns the finished games' states. The rules: general mode (the walks never ask, so no
+        partner speaks), the house's own action-space size, at most ``max_steps`` navigation actions.
+        ``decide`` gets the indices (into ``examples``) of the games whose navigator moves, their states
+        (read them, never apply), their observations and their infos."""
+        from gameplay.play import BatchRunner
+
+        if not examples:
+            return []
+        steps = int(max_steps) if max_steps is not None else 100_000
+        envs = self._take_envs(examples, action_space, goal, steps)
+        states: list[Any] = [None] * len(envs)
+        slot_of = {id(e): k for k, e in enumerate(envs)}
+
+        def on_start(env: Any, episode: tuple[int, int]) -> None:
+            states[slot_of[id(env)]] = env.game
+
+        policies = {"navigator": _Walker(decide, states), "questioner": _Mute(), "guide": _Mute()}
+        supply = iter(envs)
+        BatchRunner(lambda: next(supply), policies, len(envs)).run(
+            [(0, k) for k in range(len(envs))], on_start=on_start
         )
-        return GameState(scene, game, self.config(ex.scan, action_space), self.features)
+        return states
 
-    def observe(self, st: GameState) -> dict[str, Any]:
-        """The navigator observation the env gives: :class:`gameplay.observe.Observer`'s, the same
-        code the env and BatchRunner observe with (arrays read-only and memoised per place)."""
-        space = st.config.action_space
-        observer = self._observers.get(space)
-        if observer is None:
-            from gameplay.observe import Observer
+    def _take_envs(
+        self, examples: Sequence[NavExample], action_space: str, goal: str, max_steps: int
+    ) -> list[Any]:
+        """One bare env per example, each holding that example's game alone; the envs (and the
+        observation caches in them) are kept per (house, action space, max_steps) for the next walk."""
+        from gameplay.aec import raw_env
 
-            observer = self._observers[space] = Observer(self.features, GameConfig(action_space=space))
-        return observer.observe(st, "navigator")
+        used: dict[tuple[str, str, int], int] = {}
+        out = []
+        for ex in examples:
+            game = self.game(ex, goal)
+            key = (ex.scan, action_space, max_steps)
+            pool = self._envs.setdefault(key, [])
+            i = used[key] = used.get(key, -1) + 1
+            if i == len(pool):
+                scene = self.scenes[ex.scan]
+                games = GameSet(f"walk:{ex.scan}", {ex.scan: scene}, [game])
+                rules = dict(mode="general", action_space=action_space, max_steps=max_steps)
+                pool.append(raw_env(games=games, features=self.features, **rules))
+            env = pool[i]
+            env.games.games[:] = [game]
+            out.append(env)
+        return out
+
+
+class _Walker:
+    """A :data:`Decide` as a BatchRunner policy (its games' states beside it)."""
+
+    def __init__(self, decide: Decide, states: list[Any]):
+        self.decide, self.states = decide, states
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        """Nothing to reset: a walk's navigator keeps its own state per game."""
+
+    def act(
+        self, observations: Sequence[dict], infos: Sequence[dict] | None = None, slots: Sequence[int] = ()
+    ) -> list[int]:
+        ks = list(slots)
+        return self.decide(
+            ks, [self.states[k] for k in ks], list(observations), list(infos or [{}] * len(ks))
+        )
+
+
+class _Mute:
+    """The partners of a fixed-path walk: never asked, since its navigator never asks."""
+
+    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
+        pass
+
+    def act(self, observations: Sequence[dict], infos: Any = None, slots: Any = None) -> list[str]:
+        raise RuntimeError("a fixed-path walk asked a question: its navigator must never choose ASK")
 
 
 def teacher_toward(st: GameState, nxt: int) -> int:
@@ -398,38 +464,39 @@ class EnvDrop:
         return "; ".join(parts)
 
 
-def _teacher_walk(
-    ex: NavExample, sim: Simulator, tokenizer: Any, cfg: VisitronConfig, max_steps: int, drop: EnvDrop
-) -> tuple[list[dict], list[int], Any, list[np.ndarray]]:
-    """Follow one example's path (then STOP): (observations, actions, encoder input, visited flags)."""
-    st = sim.state(ex, cfg.action_space)
-    g = st.graph
-    path = [g.idx(v) for v in dedup_path(ex.path)]
-    i = 0
-    obs_l: list[dict] = []
-    act_l: list[int] = []
-    flags: list[np.ndarray] = []
-    enc_item = None
-    mem = VisitMemory()
-    for _ in range(max_steps):
-        obs = drop.observe(sim.observe(st))
-        if not obs_l:
-            enc_item = encoder_inputs(
-                tokenizer, cfg, ex.target, ex.dialog, drop.tags(st.tags_by_direction()), obs
-            )
-        nxt = path[i + 1] if i + 1 < len(path) else st.pos
-        a = teacher_toward(st, nxt)
-        obs_l.append(obs)
-        act_l.append(a)
-        if cfg.visited_channel:  # the flags as the agent saw them at this step, before moving
-            flags.append(mem.flags(obs))
-            mem.moved(obs, a)
-        st.apply(a)
-        if st.done:
-            break
-        if st.pos == nxt:
-            i += 1
-    return obs_l, act_l, enc_item, flags
+class _TeacherWalk:
+    """Teacher forcing of one example: follow its path (then STOP), keeping what the navigator saw
+    (through its :class:`EnvDrop`), the actions, the encoder input and the visited flags."""
+
+    def __init__(self, ex: NavExample, sim: Simulator, tokenizer: Any, cfg: VisitronConfig, drop: EnvDrop):
+        self.ex, self.tokenizer, self.cfg, self.drop = ex, tokenizer, cfg, drop
+        self.path = [sim.scenes[ex.scan].graph.idx(v) for v in dedup_path(ex.path)]
+        self.i = 0  # the path node reached
+        self.nxt: int | None = None  # the node the last action headed for
+        self.obs: list[dict] = []
+        self.acts: list[int] = []
+        self.flags: list[np.ndarray] = []
+        self.enc_item: Any = None
+        self.mem = VisitMemory()
+
+    def step(self, st: GameState, obs: dict[str, Any]) -> int:
+        """The teacher's action at ``st`` (whose env observation is ``obs``), kept with what it saw."""
+        if self.nxt is not None and st.pos == self.nxt:
+            self.i += 1
+        obs = self.drop.observe(obs)
+        if not self.obs:
+            ex = self.ex
+            tags = self.drop.tags(obs["tags"])
+            self.enc_item = encoder_inputs(self.tokenizer, self.cfg, ex.target, ex.dialog, tags, obs)
+        path, i = self.path, self.i
+        self.nxt = path[i + 1] if i + 1 < len(path) else st.pos
+        a = teacher_toward(st, self.nxt)
+        self.obs.append(obs)
+        self.acts.append(a)
+        if self.cfg.visited_channel:  # the flags as the agent saw them at this step, before moving
+            self.flags.append(self.mem.flags(obs))
+            self.mem.moved(obs, a)
+        return a
 
 
 def padded_steps(
@@ -493,17 +560,16 @@ def teacher_batch(
     """Teacher-forced batch: follow each example's path (then STOP) in the env's rules, recording the
     observations and actions. Returns (batch for :meth:`VisitronNavigator.forward`, targets (B, T)).
     ``env_drop`` > 0 (with ``rng``): each example sees its house through its own :class:`EnvDrop`."""
-    per_obs: list[list[dict]] = []
-    per_act: list[list[int]] = []
-    enc_items = []
-    flags: list[np.ndarray] = []  # visited flags per step (visited_channel)
-    for ex in examples:
-        drop = EnvDrop.draw(rng, cfg.feature_dim, env_drop, keep=ex.target)
-        obs_l, act_l, enc_item, ex_flags = _teacher_walk(ex, sim, tokenizer, cfg, max_steps, drop)
-        per_obs.append(obs_l)
-        per_act.append(act_l)
-        enc_items.append(enc_item)
-        flags += ex_flags
+    drops = [EnvDrop.draw(rng, cfg.feature_dim, env_drop, keep=ex.target) for ex in examples]
+    walks = [_TeacherWalk(ex, sim, tokenizer, cfg, d) for ex, d in zip(examples, drops)]
+
+    def decide(slots: list[int], states: list[GameState], obs: list[dict], infos: list[dict]) -> list[int]:
+        return [walks[k].step(st, o) for k, st, o in zip(slots, states, obs)]
+
+    sim.walk(examples, cfg.action_space, decide, max_steps=max_steps)
+    per_obs, per_act = [w.obs for w in walks], [w.acts for w in walks]
+    enc_items = [w.enc_item for w in walks]
+    flags = [f for w in walks for f in w.flags]  # visited flags per step (visited_channel)
     steps, prev, targets = padded_steps(per_obs, per_act, flags, cfg)
     batch = {"encoder": encoder_batch(tokenizer, cfg, enc_items), "steps": steps, "prev": prev}
     return batch, targets

@@ -50,6 +50,7 @@ __all__ = [
     "PretrainBatch",
     "TAG_CLASSES",
     "next_direction",
+    "PathWalk",
     "walk_tuples",
     "ndh_tuples",
     "r2r_tuples",
@@ -90,40 +91,48 @@ def next_direction(scene: Scene, pos: int, nxt: int, heading: float, elevation: 
     return view_index(rel % (2 * math.pi), float(g.elevation[pos, nxt]) - elevation)
 
 
-def walk_tuples(
-    sim: Simulator,
-    source: str,
-    scan: str,
-    target: str,
-    path: Sequence[str],
-    heading: float,
-    dialog_at: Callable[[int], str],
-) -> list[PretrainTuple]:
-    """Walk ``path`` from ``path[0]`` facing ``heading`` with the env's rules; one tuple per node that
-    has a next node, with ``dialog_at(t)`` the dialog visible at node t."""
-    path = dedup_path(path)
-    if len(path) < 2:
-        return []
-    ex = NavExample(source, scan, target, "", tuple(path), float(heading), (path[-1],))
-    st = sim.state(ex, "viewpoint")
-    g, scene = st.graph, st.scene
-    out = []
-    for t in range(len(path) - 1):
-        nxt = g.idx(path[t + 1])
-        out.append(
-            PretrainTuple(
-                source=source,
-                scan=scan,
-                viewpoint=st.viewpoint,
-                heading=float(st.heading),
-                target=target,
-                dialog=dialog_at(t),
-                tags=tuple(tags_of(st.tags_by_direction())),
-                direction=next_direction(scene, st.pos, nxt, st.heading, st.elevation),
-            )
+@dataclass(frozen=True)
+class PathWalk:
+    """One trajectory to walk for tuples: ``path`` from ``path[0]`` facing ``heading``, with
+    ``dialog_at(t)`` the dialog visible at node t."""
+
+    source: str
+    scan: str
+    target: str
+    path: Sequence[str]
+    heading: float
+    dialog_at: Callable[[int], str]
+
+
+def walk_tuples(sim: Simulator, walks: Sequence[PathWalk]) -> list[PretrainTuple]:
+    """Walk each path with the env's rules (:meth:`Simulator.walk`, all in one batch); one tuple per
+    node that has a next node, the walks' tuples in order."""
+    walks = [w for w in walks if len(dedup_path(w.path)) >= 2]
+    paths = [dedup_path(w.path) for w in walks]
+    examples = [
+        NavExample(w.source, w.scan, w.target, "", tuple(p), float(w.heading), (p[-1],))
+        for w, p in zip(walks, paths)
+    ]
+    out: list[list[PretrainTuple]] = [[] for _ in walks]
+
+    def step(k: int, st: Any) -> int:
+        w, path, t = walks[k], paths[k], len(out[k])
+        if t == len(path) - 1:
+            return teacher_toward(st, st.pos)  # STOP: the walk is over
+        nxt = st.graph.idx(path[t + 1])
+        tags = tuple(tags_of(st.tags_by_direction()))
+        direction = next_direction(st.scene, st.pos, nxt, st.heading, st.elevation)
+        tup = PretrainTuple(
+            w.source, w.scan, st.viewpoint, float(st.heading), w.target, w.dialog_at(t), tags, direction
         )
-        st.apply(teacher_toward(st, nxt))
-    return out
+        out[k].append(tup)
+        return teacher_toward(st, nxt)
+
+    def decide(slots: list[int], states: list[Any], obs: list[dict], infos: list[dict]) -> list[int]:
+        return [step(k, st) for k, st in zip(slots, states)]
+
+    sim.walk(examples, "viewpoint", decide)
+    return [t for ts in out for t in ts]
 
 
 def _dialog_up_to(turns: Sequence[DialogTurn], upto: Callable[[int], bool]) -> str:
@@ -132,7 +141,7 @@ def _dialog_up_to(turns: Sequence[DialogTurn], upto: Callable[[int], bool]) -> s
 
 def ndh_tuples(games: Iterable[Game], sim: Simulator) -> list[PretrainTuple]:
     """Tuples along the human trajectories of whole NDH games; node t sees the turns said at nodes <= t."""
-    out: list[PretrainTuple] = []
+    walks: list[PathWalk] = []
     for game in games:
         if not game.human_path:
             raise ScenarioError(
@@ -147,8 +156,8 @@ def ndh_tuples(games: Iterable[Game], sim: Simulator) -> list[PretrainTuple]:
                 cache[n] = dialog_text(turns[:n])
             return cache[n]
 
-        out += walk_tuples(sim, "ndh", game.scan, game.target, game.human_path, game.start_heading, at)
-    return out
+        walks.append(PathWalk("ndh", game.scan, game.target, game.human_path, game.start_heading, at))
+    return walk_tuples(sim, walks)
 
 
 def r2r_tuples(
@@ -156,13 +165,13 @@ def r2r_tuples(
 ) -> list[PretrainTuple]:
     """Tuples along R2R paths, each with ``instructions_per_path`` of its instructions (drawn with ``seed``)."""
     rng = np.random.default_rng(seed)
-    out: list[PretrainTuple] = []
+    walks: list[PathWalk] = []
     for p in paths:
         k = min(instructions_per_path, len(p.instructions))
         for j in rng.choice(len(p.instructions), size=k, replace=False):
             text = f"A: {' '.join(p.instructions[int(j)].split())}\n"
-            out += walk_tuples(sim, "r2r", p.scan, "", p.path, p.heading, lambda t, text=text: text)
-    return out
+            walks.append(PathWalk("r2r", p.scan, "", p.path, p.heading, lambda t, text=text: text))
+    return walk_tuples(sim, walks)
 
 
 def procedural_tuples(
@@ -181,7 +190,7 @@ def procedural_tuples(
     env = raw_env(games=gs, mode="regular", action_space="viewpoint", max_steps=max_steps)
     pols = {"navigator": FollowerNavigator(), "questioner": TemplateQuestioner(), "guide": TemplateGuide()}
     sim = Simulator(gs.scenes, env.features)
-    out: list[PretrainTuple] = []
+    walks: list[PathWalk] = []
     for k, game in enumerate(gs.games):
         rec = play_episode(env, pols, seed * 1_000_003 + k, game=k)
         qs = [u for u in rec.transcript if u.speaker == "questioner"]
@@ -192,8 +201,8 @@ def procedural_tuples(
             return "".join(text for s, text in turns if s <= t)
 
         # the trajectory has one node per move (viewpoint selection): node t is reached after t steps
-        out += walk_tuples(sim, "procedural", game.scan, game.target, rec.trajectory, game.start_heading, at)
-    return out, dict(gs.scenes)
+        walks.append(PathWalk("procedural", game.scan, game.target, rec.trajectory, game.start_heading, at))
+    return walk_tuples(sim, walks), dict(gs.scenes)
 
 
 # ----------------------------------------------------------------------------- masking and batches

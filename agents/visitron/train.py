@@ -180,51 +180,78 @@ def student_loss(
     env_drop: float = 0.0,
 ) -> torch.Tensor:
     """Student forcing: the agent takes its own (sampled or argmax) actions; the target at each step is
-    the shortest-path action toward the supervision path's end from where the agent is. ``env_drop``:
-    as :func:`agents.visitron.data.teacher_batch`."""
-    cfg = model.config
-    states = [sim.state(ex, cfg.action_space) for ex in examples]
-    drops = [EnvDrop.draw(rng, cfg.feature_dim, env_drop, keep=e.target) for e in examples]
-    obs = [d.observe(sim.observe(s)) for d, s in zip(drops, states)]
-    items = [
-        encoder_inputs(tokenizer, cfg, e.target, e.dialog, d.tags(s.tags_by_direction()), o)
-        for e, d, s, o in zip(examples, drops, states, obs)
-    ]
-    enc = model.encode(encoder_batch(tokenizer, cfg, items))
-    dstate = model.init_state(enc)
-    active = np.ones(len(states), dtype=bool)
-    mems = new_memories(cfg, len(states))
-    total, count = torch.zeros(()), 0
-    for _ in range(max_steps):
+    the env's oracle action (the shortest-path action toward the supervision path's end from where the
+    agent is). The examples are played by :meth:`Simulator.walk`. ``env_drop``: as
+    :func:`agents.visitron.data.teacher_batch`."""
+    drops = [EnvDrop.draw(rng, model.config.feature_dim, env_drop, keep=e.target) for e in examples]
+    student = _Student(model, examples, tokenizer, feedback, rng, drops)
+    sim.walk(examples, model.config.action_space, student.decide, max_steps=max_steps)
+    return student.total / max(student.count, 1)
+
+
+class _Student:
+    """The navigator of :func:`student_loss`, one batched decoder step per round. Finished games keep
+    their rows (their last observation; ignored by the loss), so the batch, and the draws of
+    ``feedback="sample"``, are those of a fixed-shape loop over all the examples."""
+
+    def __init__(
+        self,
+        model: VisitronNavigator,
+        examples: list[NavExample],
+        tokenizer: Any,
+        feedback: str,
+        rng: np.random.Generator,
+        drops: list[EnvDrop],
+    ):
+        self.model, self.examples, self.tokenizer = model, examples, tokenizer
+        self.feedback, self.rng, self.drops = feedback, rng, drops
+        self.obs: list[dict] = []
+        self.mems = new_memories(model.config, len(examples))
+        self.enc: Any = None
+        self.dstate: DecoderState | None = None
+        self.total, self.count = torch.zeros(()), 0
+
+    def _start(self, obs: list[dict]) -> None:
+        cfg = self.model.config
+        items = [
+            encoder_inputs(self.tokenizer, cfg, e.target, e.dialog, d.tags(o["tags"]), o)
+            for e, d, o in zip(self.examples, self.drops, obs)
+        ]
+        self.enc = self.model.encode(encoder_batch(self.tokenizer, cfg, items))
+        self.dstate = self.model.init_state(self.enc)
+
+    def decide(self, slots: list[int], states: list[Any], obs: list[dict], infos: list[dict]) -> list[int]:
+        """One decoder step over every example; the loss at the moving games ``slots``."""
+        model, cfg = self.model, self.model.config
+        seen = [d.observe(o) for d, o in zip((self.drops[k] for k in slots), obs)]
+        if self.enc is None:  # the first round: every game is at its start
+            self.obs = seen
+            self._start(seen)
+        for k, o in zip(slots, seen):
+            self.obs[k] = o
         step = featurize_steps(
-            obs, cfg.action_space, use_target=cfg.target_channel, visited=visited_flags(mems, obs)
+            self.obs,
+            cfg.action_space,
+            use_target=cfg.target_channel,
+            visited=visited_flags(self.mems, self.obs),
         ).to_torch()
-        out = model.decode_step(enc.context, enc.mask, step, dstate)
-        tgt = torch.tensor(
-            [s.oracle_action() if a else -100 for s, a in zip(states, active)], dtype=torch.long
-        )
-        total = total + F.cross_entropy(out.logits, tgt, ignore_index=-100, reduction="sum")
-        count += int(active.sum())
+        out = model.decode_step(self.enc.context, self.enc.mask, step, self.dstate)
+        tgt = torch.full((len(self.obs),), -100, dtype=torch.long)
+        tgt[slots] = torch.tensor([int(i["oracle_action"]) for i in infos], dtype=torch.long)
+        self.total = self.total + F.cross_entropy(out.logits, tgt, ignore_index=-100, reduction="sum")
+        self.count += len(slots)
         with torch.no_grad():
-            if feedback == "sample":
+            if self.feedback == "sample":
                 p = torch.softmax(out.logits.float(), dim=-1).numpy().astype(np.float64)
-                acts = [int(rng.choice(len(pi), p=pi / pi.sum())) for pi in p]
+                acts = [int(self.rng.choice(len(pi), p=pi / pi.sum())) for pi in p]
             else:
                 acts = out.logits.argmax(dim=-1).tolist()
         a = torch.tensor(acts, dtype=torch.long)
-        dstate = DecoderState(out.state.h, out.state.c, model.next_prev(step, a))
-        for i, s in enumerate(states):
-            if active[i]:
-                if mems is not None:
-                    mems[i].moved(obs[i], acts[i])
-                s.apply(acts[i])
-                if s.done:
-                    active[i] = False
-                else:
-                    obs[i] = drops[i].observe(sim.observe(s))
-        if not active.any():
-            break
-    return total / max(count, 1)
+        self.dstate = DecoderState(out.state.h, out.state.c, model.next_prev(step, a))
+        if self.mems is not None:
+            for k in slots:
+                self.mems[k].moved(self.obs[k], acts[k])
+        return [acts[k] for k in slots]
 
 
 class _Sources:

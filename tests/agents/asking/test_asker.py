@@ -90,12 +90,15 @@ def test_labels_on_the_human_trajectory_without_later_turns(detour, nav_dir, tok
     model = VisitronNavigator.from_pretrained(nav_dir)
     sim = Simulator(gs.scenes)
     seen_at, dialog_at_decode = [], []
-    observe, encode, decode = sim.observe, model.encode, model.decode_step
+    walk, encode, decode = sim.walk, model.encode, model.decode_step
     current = {"text": ""}
 
-    def spy_observe(st):
-        seen_at.append(st.viewpoint)
-        return observe(st)
+    def spy_walk(examples, space, decide, **kw):
+        def spied(slots, states, obs, infos):
+            seen_at.extend(st.viewpoint for st in states)
+            return decide(slots, states, obs, infos)
+
+        return walk(examples, space, spied, **kw)
 
     def spy_encode(batch):
         current["text"] = tok.decode(batch.input_ids[0])
@@ -105,10 +108,10 @@ def test_labels_on_the_human_trajectory_without_later_turns(detour, nav_dir, tok
         dialog_at_decode.append(current["text"])
         return decode(*a, **k)
 
-    sim.observe, model.encode, model.decode_step = spy_observe, spy_encode, spy_decode
+    sim.walk, model.encode, model.decode_step = spy_walk, spy_encode, spy_decode
     steps = replay_human(model, tok, sim, [game])
     path = game.human_path
-    assert seen_at == list(path[:-1])  # the agent stands where the human was, detour included
+    assert seen_at == list(path)  # the agent stands where the human was, detour included (STOP at the end)
     assert (
         steps.y.tolist()
         == asking_labels(game)
@@ -151,7 +154,7 @@ def test_the_asker_run_folder_is_the_checkpoint(asker_dir, nav_dir):
     from agents.checkpoints import resolve_checkpoint
 
     out, _ = asker_dir
-    assert resolve_checkpoint(out, "asker") == out
+    assert resolve_checkpoint(out, "asker") == out / "head"
     assert LearnedAsk(f"{out}:0.3").threshold == 0.3
 
 

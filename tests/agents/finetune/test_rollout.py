@@ -10,8 +10,9 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from agents.finetune.rollout import KEEP_INPUTS, RewardTerms, _apply, _Slot  # noqa: E402
-from gameplay.state import ASK, STOP, GameConfig, GameState  # noqa: E402
+from agents.finetune.rollout import KEEP_INPUTS, RewardTerms, _credit, _Slot  # noqa: E402
+from gameplay.aec import raw_env  # noqa: E402
+from gameplay.state import ASK, STOP  # noqa: E402
 from scenarios.features import SemanticFeatures  # noqa: E402
 from scenarios.sets import load_game_set  # noqa: E402
 
@@ -25,10 +26,20 @@ def house():
 
 
 def _slot(house, mode: str = "general", max_steps: int = 30, game: int = 2) -> _Slot:
+    """A slot on a bare env's game, as ``play_batch``'s ``on_start`` makes one (the env kept beside it)."""
     games, features = house
-    g = games.games[game]
-    rules = GameConfig(mode=mode, max_steps=max_steps, max_degree=games.max_degree, **TERMS.rules())
-    return _Slot(GameState(games.scene(g), g, rules, features))
+    env = raw_env(games=games, features=features, mode=mode, max_steps=max_steps, **TERMS.rules())
+    env.reset(seed=0, options={"game": game})
+    s = _Slot(env.game)
+    s.aec = env
+    return s
+
+
+def _apply(s: _Slot, action, terms: RewardTerms) -> None:
+    """One env step, credited as ``play_batch``'s ``on_step`` credits it."""
+    agent = s.aec.agent_selection
+    s.aec.step(action)
+    _credit(s, float(s.aec.rewards[agent]), terms)
 
 
 def _decide(s: _Slot, action: int) -> float:

@@ -404,21 +404,27 @@ def test_visit_memory_flags_the_places_the_episode_has_been(proc):
 
     examples, sim = proc
     rng = np.random.default_rng(3)
-    st = sim.state(examples[0], "viewpoint")
-    mem, been = VisitMemory(), {st.pos}
-    for _ in range(25):
-        obs = sim.observe(st)
+    mem, been, checked, last = VisitMemory(), set(), [], {}
+
+    def decide(slots, states, obs, infos):  # a random walk with backtracking, one game
+        st, o = states[0], obs[0]
+        been.add(st.pos)
         cands = st.candidates()
         truth = [float(int(c) in been) for c in cands]
-        assert mem.flags(obs)[: len(cands)].tolist() == truth
+        assert mem.flags(o)[: len(cands)].tolist() == truth
+        checked.append(sum(truth))
         a = 2 + int(rng.integers(len(cands)))
-        mem.moved(obs, a)
-        st.apply(a)
-        been.add(st.pos)
-    assert len(mem.places) == len(been)
-    assert sum(truth) > 0  # the walk came back somewhere
+        mem.moved(o, a)
+        last.update(obs=o, st=st)
+        return [a]
 
-    obs = sim.observe(st)
+    sim.walk(examples[:1], "viewpoint", decide, max_steps=25)
+    st = last["st"]
+    been.add(st.pos)
+    assert len(checked) == 25 and len(mem.places) == len(been)
+    assert sum(checked[1:]) > 0  # the walk came back somewhere
+
+    obs = last["obs"]
     plain = featurize_steps([obs], "viewpoint")
     marked = featurize_steps([obs], "viewpoint", visited=[mem.flags(obs)])
     assert marked.cand.shape[-1] == plain.cand.shape[-1] + 1

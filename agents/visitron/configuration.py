@@ -11,11 +11,17 @@ from typing import Any
 
 from scenarios.errors import ScenarioError
 
-__all__ = ["VisitronConfig", "DIR_DIM"]
+__all__ = ["VisitronConfig", "DIR_DIM", "VISUAL_POSITIONS", "MAX_POSITIONS"]
 
 #: Size of a view's direction embedding ``[sin h, cos h, sin e, cos e] x 32``
 #: (:func:`agents.visitron.features.direction_embedding`).
 DIR_DIM = 128
+
+#: The layouts of the visual tokens' position ids (:attr:`VisitronConfig.visual_positions`).
+VISUAL_POSITIONS = ("after_text", "fixed")
+
+#: BERT's position embeddings (the encoder's ``max_position_embeddings``).
+MAX_POSITIONS = 512
 
 
 @dataclass
@@ -56,12 +62,18 @@ class VisitronConfig:
     "read the dialog (or instruction); false = the target-only ablation (CVDN's t_o input): the text is only [TAR] target, in training and in play"
     visited_channel: bool = False
     "add a per-candidate 'already visited in this episode' flag (positions dead-reckoned from the navigator's own observations, :class:`VisitMemory`); viewpoint selection only"
+    visual_positions: str = "after_text"
+    "position ids of the 36 visual tokens: 'after_text' (they follow the text padded to the batch's longest, so their positions move with the padding and with max_text_tokens; the layout of every checkpoint written before this field) or 'fixed' (always the last 36 of BERT's 512 positions, whatever the text: pre-training and the navigator agree by construction, and an encoding does not depend on its batch)"
     reset_on_dialog: bool = False
     "in play, restart the decoder from the new encoding's [CLS] state whenever the dialog changes (as it is trained on dialog states: NDH instances, game-play segments); false = keep the LSTM state across answers"
 
     def __post_init__(self) -> None:
         if self.action_space not in ("viewpoint", "turn"):
             raise ScenarioError(f"action_space must be 'viewpoint' or 'turn', not {self.action_space!r}")
+        if self.visual_positions not in VISUAL_POSITIONS:
+            raise ScenarioError(
+                f"visual_positions must be one of {', '.join(VISUAL_POSITIONS)}, not {self.visual_positions!r}"
+            )
         if self.visited_channel and self.action_space != "viewpoint":
             raise ScenarioError(
                 "visited_channel: the flag is a candidate feature, which only viewpoint selection scores; "

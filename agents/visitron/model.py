@@ -38,7 +38,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from agents.checkpoints import resolve_checkpoint
-from agents.visitron.configuration import VisitronConfig
+from agents.visitron.configuration import MAX_POSITIONS, VisitronConfig
 from agents.visitron.features import N_TURN, SEG_VISUAL, EncoderBatch, StepBatch
 from scenarios.errors import ScenarioError
 
@@ -127,7 +127,7 @@ class VisitronNavigator(nn.Module):
                 num_hidden_layers=config.num_layers,
                 num_attention_heads=config.num_heads,
                 intermediate_size=config.intermediate_size,
-                max_position_embeddings=512,
+                max_position_embeddings=MAX_POSITIONS,
                 type_vocab_size=2,
             )
             bert = BertModel(bc, add_pooling_layer=False)
@@ -162,8 +162,24 @@ class VisitronNavigator(nn.Module):
         types = torch.cat([batch.token_type_ids, torch.ones((b, nv), dtype=torch.long)], dim=1)
         mask = torch.cat([batch.attention_mask, torch.ones((b, nv), dtype=torch.long)], dim=1)
         segs = torch.cat([batch.segments, torch.full((b, nv), SEG_VISUAL, dtype=torch.long)], dim=1)
-        out = self.bert(inputs_embeds=x, attention_mask=mask, token_type_ids=types).last_hidden_state
+        pos = self._position_ids(emb.shape[1], nv, b)  # (B, S), or None: 0..S-1
+        out = self.bert(
+            inputs_embeds=x, attention_mask=mask, token_type_ids=types, position_ids=pos
+        ).last_hidden_state
         return EncoderOutput(hidden=out, mask=mask.bool(), segments=segs, context=self.ctx_proj(out))
+
+    def _position_ids(self, n_text: int, n_vis: int, b: int) -> torch.Tensor | None:
+        """(B, n_text + n_vis) position ids: with ``visual_positions: fixed`` the text at 0.. and the
+        visual tokens at the last ``n_vis`` positions, whatever the padding; None (BERT's 0..S-1, the
+        visual tokens after the padded text) with ``after_text``."""
+        if self.config.visual_positions != "fixed":
+            return None
+        if n_text + n_vis > MAX_POSITIONS:
+            raise ScenarioError(
+                f"{n_text} text tokens + {n_vis} visual tokens exceed {MAX_POSITIONS} positions"
+            )
+        ids = torch.cat([torch.arange(n_text), torch.arange(MAX_POSITIONS - n_vis, MAX_POSITIONS)])
+        return ids.unsqueeze(0).expand(b, -1)
 
     # ------------------------------------------------------------------ decoder
     def init_state(self, enc: EncoderOutput) -> DecoderState:
@@ -357,9 +373,27 @@ def build_model(config: VisitronConfig, tokenizer: Any) -> VisitronNavigator:
         raise ScenarioError(
             f"init {cfg.init!r}: the encoder needs 2 token types, it has {bc.type_vocab_size}"
         )
+    _check_pretrained_layout(cfg, src)
     model = VisitronNavigator(cfg, bert=bert)
     load_visual_projection(model, src)  # present when `src` was written by `gameplay train pretrain`
     return model
+
+
+def _check_pretrained_layout(cfg: VisitronConfig, src: str | Path) -> None:
+    """A navigator starts from an encoder of ``gameplay train pretrain`` only with the visual tokens'
+    position layout it was pre-trained with (its ``pretrain_info.json``; absent: ``after_text``)."""
+    info = Path(src) / "pretrain_info.json"
+    if not info.is_file():
+        return
+    try:
+        pre = json.loads(info.read_text()).get("config", {}).get("visual_positions", "after_text")
+    except (json.JSONDecodeError, AttributeError):
+        raise CheckpointError(f"{info}: not a pre-training info file") from None
+    if pre != cfg.visual_positions:
+        raise ScenarioError(
+            f"init {cfg.init!r}: pre-trained with visual_positions {pre!r}, but this navigator uses "
+            f"{cfg.visual_positions!r}; set visual_positions: {pre}"
+        )
 
 
 #: The pretrained visual projection that `gameplay train pretrain` writes beside its BERT encoder.

@@ -24,7 +24,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-from scenarios.errors import DataFileError, ScenarioError
+from scenarios.errors import DataFileError, ScenarioError, one_line
 
 __all__ = [
     "run_trainer",
@@ -99,7 +99,7 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
     if hint in (int, float, str):
         try:
             return hint(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: int(inf)
             raise ScenarioError(f"{where}: expected {hint.__name__}, got {value!r}") from None
     if origin in (list, tuple):
         if isinstance(value, str):
@@ -127,25 +127,33 @@ def load_config(
             raise DataFileError(p, "config file not found")
         try:
             loaded = yaml.safe_load(p.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise DataFileError(p, f"not valid YAML ({exc})") from None
+        except UnicodeDecodeError:
+            raise DataFileError(p, "not a UTF-8 text file") from None
+        except (yaml.YAMLError, ValueError, RecursionError) as exc:  # ValueError: a 5,000-digit number
+            raise DataFileError(p, f"not valid YAML ({one_line(exc)})") from None
         if not isinstance(loaded, dict):
             raise DataFileError(p, "expected a mapping of config keys")
         data.update(loaded)
         where = str(p)
     for item in overrides or []:
         key, sep, value = item.partition("=")
-        if not sep:
+        if not sep or not key.strip():
             raise ScenarioError(f"--set {item!r}: expected KEY=VALUE")
-        data[key.strip()] = yaml.safe_load(value)
+        try:
+            data[key.strip()] = yaml.safe_load(value)
+        except (yaml.YAMLError, ValueError, RecursionError) as exc:
+            raise ScenarioError(f"--set {item!r}: not valid YAML ({one_line(exc)})") from None
     data.update({k: v for k, v in extra.items() if v is not None})
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - set(fields))
+    unknown = sorted(set(data) - set(fields), key=str)  # YAML keys may be numbers, None...
     if unknown:
         raise ScenarioError(f"{where}: unknown config key(s) {unknown}; valid keys: {sorted(fields)}")
     hints = typing.get_type_hints(cls)
     values = {k: _coerce(v, hints[k], f"{where}: key {k!r}") for k, v in data.items()}
-    return cls(**values)
+    try:
+        return cls(**values)
+    except (ScenarioError, ValueError) as exc:  # the class's own checks (__post_init__)
+        raise ScenarioError(f"{where}: {exc}") from None
 
 
 def config_to_dict(cfg: Any) -> dict[str, Any]:
@@ -196,13 +204,23 @@ def claim_out(out: str | Path, name: str) -> Iterator[Path]:
 
     Another live process holding it is a :class:`gameplay.lock.FolderInUse` (one line, exit 2), so
     two trainers never write one run folder; the lock goes when this process ends, even by SIGKILL.
-    What a killed checkpoint write left behind is tidied first (:func:`agents.checkpoints.recover_run`)."""
-    from agents.checkpoints import recover_run
+    What a killed checkpoint write left behind is tidied first (:func:`agents.checkpoints.recover_run`).
+
+    A write into it that fails for want of space or permission (a full disk, a read-only folder),
+    there or in the trainer, is an :class:`agents.checkpoints.OutputError`: one line (exit status 2),
+    and what the folder held stays as it was."""
+    from agents.checkpoints import output_error, recover_run
     from gameplay.lock import folder_lock
 
-    with folder_lock(out, f"gameplay train {name}") as folder:
-        recover_run(folder)
-        yield folder
+    try:
+        with folder_lock(out, f"gameplay train {name}") as folder:
+            recover_run(folder)
+            yield folder
+    except Exception as exc:
+        failure = output_error(exc, Path(out).expanduser(), folder=Path(out).expanduser())
+        if failure is None or failure is exc:
+            raise
+        raise failure from exc
 
 
 def run_trainer(args: Any, cls: type[C], name: str, fit: Any, **extra: Any) -> int:

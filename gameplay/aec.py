@@ -112,7 +112,17 @@ class raw_env(AECEnv):
             "question": text(cfg.max_utterance),
             "path": text(32768),
         }
-        return {"navigator": spaces.Dict(nav), "questioner": spaces.Dict(seen), "guide": spaces.Dict(guide)}
+        questioner = dict(seen)
+        if cfg.guide_blind:  # see gameplay.observe: what a guide that cannot see the navigator gets
+            guide.update(
+                phase=text(16), belief=text(256), scan=text(256), start=text(256), house=text(1 << 24)
+            )
+            questioner.update(room=text(256), moves=spaces.Discrete(cfg.max_steps + 1))
+        return {
+            "navigator": spaces.Dict(nav),
+            "questioner": spaces.Dict(questioner),
+            "guide": spaces.Dict(guide),
+        }
 
     def observation_space(self, agent: str) -> spaces.Dict:
         return self._obs_spaces[agent]
@@ -144,7 +154,7 @@ class raw_env(AECEnv):
             float(st.goal_dist[st.pos]),
             float(st.in_goal[st.pos]),
         )
-        return np.concatenate([head, self._observer.observe(st, "guide")["observation"].ravel()])
+        return np.concatenate([head, self._observer.lookahead(st)[0].ravel()])
 
     def action_space(self, agent: str) -> spaces.Space:
         return self._act_spaces[agent]
@@ -189,8 +199,8 @@ class raw_env(AECEnv):
             self._was_dead_step(action)
             return
         st = self.game
+        reward = st.apply(action)  # an IllegalActionError leaves everything as it was
         self._cumulative_rewards[agent] = 0.0
-        reward = st.apply(action)
         for a in self.agents:
             self.rewards[a] = reward
         if st.done:
@@ -212,6 +222,8 @@ class raw_env(AECEnv):
                 "distance_to_goal": st.goal_dist_list[st.pos],
                 "position": int(st.pos),
             }
+        elif st.current == "guide" and self.config.guide_blind:  # privileged, for the oracle localizer
+            self.infos["guide"] = {"viewpoint": st.viewpoint}
 
     # ------------------------------------------------------------------ observations
     def observe(self, agent: str) -> dict:

@@ -20,8 +20,19 @@ COMMAND_MODULES = [
 ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (argparse prints its usage first, over several):
+    ``gameplay play: error: argument --max-steps: invalid int value: 'x' (see gameplay play --help)``,
+    exit status 2. Sub-command parsers are of this class too."""
+
+    def error(self, message: str):  # type: ignore[override]
+        from scenarios.errors import printable
+
+        self.exit(2, f"{self.prog}: error: {printable(message)} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="gameplay",
         description="Cooperative vision-and-dialog navigation: play, score, train and run tournaments.",
     )

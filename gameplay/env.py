@@ -16,7 +16,9 @@ the one discrete actor, gets ``obs["action_mask"]``, and ``obs["action_space"]``
 space it is in (``"viewpoint"`` or ``"turn"``). The navigator's ``infos`` carry privileged facts for
 oracles and teachers: ``oracle_action`` (the next step of the shortest path), ``distance_to_goal`` (metres
 along the graph to the closest goal viewpoint) and ``position`` (the node index). At the end ``infos[agent]["record"]`` holds the
-:class:`~gameplay.record.EpisodeRecord`.
+:class:`~gameplay.record.EpisodeRecord`. With ``guide_blind=True`` the guide is not told where the
+navigator is (it locates it, then answers; docs/localization.md), and only its ``infos["viewpoint"]``,
+privileged like the navigator's, says it (for the oracle localizer).
 
 The arrays in observations are shared and read-only (memoised per decision point, the same objects at
 every visit and across resets): copy one before modifying it. ``state()`` is PettingZoo's global state
@@ -95,7 +97,11 @@ class TerminateIllegal(wrappers.BaseWrapper):
         live = not (base.terminations[agent] or base.truncations[agent])
         if live and agent == "navigator":
             mask = base.game.action_mask()
-            legal = isinstance(action, (int, np.integer)) and 0 <= action < len(mask) and mask[action]
+            # int(): a bool is an int to the action space and to the rules (mask[True] would be numpy's
+            # boolean indexing)
+            legal = (
+                isinstance(action, (int, np.integer)) and 0 <= action < len(mask) and bool(mask[int(action)])
+            )
             if not legal:
                 st = base.game
                 st.end_illegal()

@@ -36,9 +36,11 @@ __all__ = [
     "cls",
     "navigation_metrics",
     "asking_metrics",
+    "localization_metrics",
     "mean_metrics",
     "NAVIGATION_KEYS",
     "ASKING_KEYS",
+    "LOCALIZATION_KEYS",
 ]
 
 #: Success margin in metres (strict: success is ``nav_error < MARGIN``).
@@ -48,6 +50,8 @@ MARGIN = 3.0
 NAVIGATION_KEYS = ("gp", "spl", "sr", "osr", "ndtw", "sdtw", "nav_error", "path_length", "cls")
 #: Keys of :func:`asking_metrics`.
 ASKING_KEYS = ("accuracy", "balanced_accuracy", "asks", "steps", "precision", "recall")
+#: Keys of :func:`localization_metrics` (games with a blind guide), in report order.
+LOCALIZATION_KEYS = ("le", "le_last", "loc_acc_0m", "loc_acc_3m", "dtc")
 
 Viewpoints = Sequence[str] | Sequence[int] | np.ndarray
 
@@ -359,6 +363,32 @@ def asking_metrics(predicted: Sequence[int | bool], labels: Sequence[int | bool]
         "precision": tp / (tp + fp) if tp + fp else 0.0,
         "recall": tp / (tp + fn) if tp + fn else 0.0,
     }
+
+
+# --------------------------------------------------------------------------------- localization
+def localization_metrics(errors: Sequence[float], answers: int) -> dict[str, float]:
+    """How well a blind guide knew where the navigator was, over one episode's answers.
+
+    With ``e_1 .. e_K`` the localization errors of the K located answers (``e_k = d(b_k, p_k)``, the
+    geodesic metres between the viewpoint ``b_k`` the guide believed the navigator was at and the
+    viewpoint ``p_k`` it was at):
+
+    - ``le = (1/K) sum_k e_k`` (LE, metres) and ``le_last = e_K``;
+    - ``loc_acc_0m = (1/K) #{k : e_k = 0}`` (the believed viewpoint is the true one);
+    - ``loc_acc_3m = (1/K) #{k : e_k < MARGIN}`` (within 3 m, strict as success is);
+    - ``dtc = answers`` (DTC, the dialog turn count: question-answer exchanges played).
+
+    With no located answer (K = 0) only ``dtc`` is given: LE is undefined, not 0.
+    """
+    out: dict[str, float] = {}
+    e = [float(x) for x in errors]
+    if e:
+        out["le"] = float(np.mean(e))
+        out["le_last"] = e[-1]
+        out["loc_acc_0m"] = sum(x <= 0.0 for x in e) / len(e)
+        out["loc_acc_3m"] = sum(x < MARGIN for x in e) / len(e)
+    out["dtc"] = float(answers)
+    return out
 
 
 def mean_metrics(rows: Iterable[Mapping[str, object]], keys: Iterable[str] | None = None) -> dict[str, float]:

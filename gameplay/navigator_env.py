@@ -294,7 +294,7 @@ class _Games:
                     e = envs[s]
                     e.step(a)
                     self.rewards[s] += e.game.last_reward
-                    if role == "guide":
+                    if role == "guide" and e.agent_selection != "guide":  # an answer (not a blind locate)
                         self.plans[s] = (*read_answer(str(a)), e.game.steps)
             if not progressed:
                 return

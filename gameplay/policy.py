@@ -11,6 +11,11 @@ prefix with an argument (``visitron:CHECKPOINT``, ``visitron:DIR1+DIR2`` (an ens
 ``module:Class`` (called with the options as keyword arguments). An asking policy may end in
 ``,budget=N`` (``every:4,budget=3``, ``always,budget=2``): at most N questions per episode
 (:func:`split_budget`; ``agents.asking.policies.BudgetAsk`` counts them per slot).
+
+A blind guide (the ``guide_blind`` rule) is a guide composed with a *localizer* (``filter``, ``random``,
+``oracle``): ``make_lineup(..., localizer="filter")`` wraps the guide in
+``agents.scripted.localizer.BlindGuide``, which asks the localizer where the navigator is and the guide
+to answer from there; ``localizer="none"`` leaves a guide that plays both steps itself.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import importlib
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
-from scenarios.errors import ScenarioError
+from scenarios.errors import ScenarioError, one_line
 
 __all__ = [
     "Policy",
@@ -31,6 +36,7 @@ __all__ = [
     "reset_pairs",
     "split_budget",
     "REGISTRY",
+    "NO_LOCALIZER",
     "PolicyNameError",
     "BudgetSpecError",
 ]
@@ -123,7 +129,14 @@ REGISTRY: dict[str, dict[str, str]] = {
         "learned": "agents.asking.policies:LearnedAsk",
         "rl": "agents.asking.policies:RLAsk",
     },
+    "localizer": {
+        "filter": "agents.scripted.localizer:FilterLocalizer",
+        "random": "agents.scripted.localizer:RandomLocalizer",
+        "oracle": "agents.scripted.localizer:OracleLocalizer",
+    },
 }
+#: The localizer name of a blind guide that locates the navigator itself (no :class:`BlindGuide` wrapper).
+NO_LOCALIZER = "none"
 
 
 class BudgetSpecError(PolicyNameError):
@@ -167,7 +180,7 @@ def _load(target: str, what: str) -> Any:
 def resolve(role: str, name: str | Any, **options: Any) -> Any:
     """Turn a name into a policy for ``role``; a non-string is returned as it is (already a policy).
 
-    ``role`` is navigator, questioner, guide or asking. A registered prefix takes its argument as the
+    ``role`` is navigator, questioner, guide, asking or localizer. A registered prefix takes its argument as the
     first positional parameter (``every:4`` -> ``EveryK("4")``); ``module:Class`` gets only options.
     """
     if not isinstance(name, str):
@@ -186,7 +199,22 @@ def resolve(role: str, name: str | Any, **options: Any) -> Any:
         factory = _load(table[head], what)
         if role == "navigator" and head == "target-only":
             options.setdefault("use_dialog", False)
-        return factory(arg, **options) if sep else factory(**options)
+        if not sep:
+            return factory(**options)
+        try:
+            return factory(arg, **options)
+        except ScenarioError as exc:
+            if arg not in str(exc) and exc.args and isinstance(exc.args[0], str):
+                exc.args = (f"{what}: {exc.args[0]}", *exc.args[1:])  # name the checkpoint; same type
+            raise
+        except Exception as exc:  # a checkpoint's files that its loader could not read
+            if not (
+                type(exc).__module__.startswith("safetensors") or isinstance(exc, (OSError, UnicodeError))
+            ):
+                raise
+            raise PolicyNameError(
+                f"{what}: cannot load {arg}: {type(exc).__name__}: {one_line(exc)[:300]}"
+            ) from exc
     if sep and arg and ("." in head or arg[:1].isupper()):
         return _load(name, what)(**options)
     valid = ", ".join(sorted(table))
@@ -198,10 +226,12 @@ def lineup_labels(
     questioner: str | Any = "template",
     guide: str | Any = "template",
     asking: str | Any | None = None,
+    localizer: str | Any | None = None,
 ) -> dict[str, str]:
     """Who played, as each episode record stores it (:attr:`gameplay.record.EpisodeRecord.lineup`):
-    the agent specs as the user gave them (``asking`` only when there is one). A policy object, not a
-    name, is labelled ``module:Class``. ``gameplay play`` and tournaments both label with this."""
+    the agent specs as the user gave them (``asking`` and ``localizer`` only when there is one). A
+    policy object, not a name, is labelled ``module:Class``. ``gameplay play`` and tournaments both
+    label with this."""
 
     def label(spec: str | Any) -> str:
         return spec if isinstance(spec, str) else f"{type(spec).__module__}:{type(spec).__qualname__}"
@@ -209,6 +239,8 @@ def lineup_labels(
     out = {"navigator": label(navigator), "questioner": label(questioner), "guide": label(guide)}
     if asking is not None:
         out["asking"] = label(asking)
+    if localizer is not None:
+        out["localizer"] = label(localizer)
     return out
 
 
@@ -218,16 +250,23 @@ def make_lineup(
     guide: str | Any = "template",
     asking: str | Any | None = None,
     options: Mapping[str, Mapping[str, Any]] | None = None,
+    localizer: str | Any | None = None,
 ) -> dict[str, Any]:
-    """The three policies of a game, by name; ``asking`` wraps the navigator with an asking policy."""
+    """The three policies of a game, by name; ``asking`` wraps the navigator with an asking policy, and
+    ``localizer`` (games with ``guide_blind``; not :data:`NO_LOCALIZER`) the guide with a localizer."""
     options = options or {}
     nav = resolve("navigator", navigator, **options.get("navigator", {}))
     if asking is not None:
         asker = resolve("asking", asking, **options.get("asking", {}))
         wrap = _load("agents.asking.policies:AskingNavigator", f"--asking {asking!r}")
         nav = wrap(nav, asker)
+    guide_policy = resolve("guide", guide, **options.get("guide", {}))
+    if localizer is not None and localizer != NO_LOCALIZER:
+        loc = resolve("localizer", localizer, **options.get("localizer", {}))
+        blind = _load("agents.scripted.localizer:BlindGuide", f"--localizer {localizer!r}")
+        guide_policy = blind(loc, guide_policy)
     return {
         "navigator": nav,
         "questioner": resolve("questioner", questioner, **options.get("questioner", {})),
-        "guide": resolve("guide", guide, **options.get("guide", {})),
+        "guide": guide_policy,
     }

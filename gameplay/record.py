@@ -13,7 +13,7 @@ import numpy as np
 from gameplay import metrics as M
 from scenarios.graph import NavGraph
 
-__all__ = ["Utterance", "EpisodeRecord", "gameplay_metrics", "GoalMetrics", "format_transcript"]
+__all__ = ["Utterance", "Belief", "EpisodeRecord", "gameplay_metrics", "GoalMetrics", "format_transcript"]
 
 
 @dataclass(frozen=True)
@@ -25,10 +25,25 @@ class Utterance:
     text: str
 
 
+@dataclass(frozen=True)
+class Belief:
+    """Where a blind guide believed the navigator was when it answered at navigation step ``step``:
+    the ``believed`` and ``actual`` viewpoint ids and the localization error ``error`` (metres, see
+    :meth:`gameplay.state.GameState.localization_error`)."""
+
+    step: int
+    believed: str
+    actual: str
+    error: float
+
+
 @dataclass
 class EpisodeRecord:
     """The outcome of one episode. ``metrics`` holds gp, spl, sr, osr, ndtw, sdtw, nav_error,
-    path_length, questions, steps and reward."""
+    path_length, questions, steps and reward; with a blind guide (``guide_blind``) also dtc and, when
+    it answered, le, le_last, loc_acc_0m and loc_acc_3m (:func:`gameplay.metrics.localization_metrics`),
+    and ``beliefs`` holds its belief at each answer (left out of the JSON when empty, so records of
+    sighted games are as before)."""
 
     game_id: str
     scan: str
@@ -41,9 +56,13 @@ class EpisodeRecord:
     terminated: bool = False
     truncated: bool = False
     lineup: dict[str, str] = field(default_factory=dict)
+    beliefs: list[Belief] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if not d["beliefs"]:
+            del d["beliefs"]
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
@@ -52,6 +71,7 @@ class EpisodeRecord:
     def from_dict(cls, d: dict) -> EpisodeRecord:
         d = dict(d)
         d["transcript"] = [Utterance(**u) for u in d.get("transcript", [])]
+        d["beliefs"] = [Belief(**b) for b in d.get("beliefs", [])]
         return cls(**d)
 
     def transcript_text(self) -> str:
@@ -63,7 +83,13 @@ def format_transcript(rec: EpisodeRecord) -> str:
     lines = [f"game {rec.game_id} seed {rec.seed} target {rec.target}"]
     for step, vp in enumerate(rec.trajectory):
         lines.append(f"  pos {step:2d} {vp}")
+    beliefs = iter(rec.beliefs)
     for u in rec.transcript:
+        b = next(beliefs, None) if u.speaker == "guide" and rec.beliefs else None
+        if b is not None:  # a blind guide located the navigator before this answer
+            lines.append(
+                f"  [step {b.step:2d}] guide locates: {b.believed} (at {b.actual}, error {b.error:.2f} m)"
+            )
         lines.append(f"  [step {u.step:2d}] {u.speaker}: {u.text}")
     end = "stopped" if rec.terminated else ("truncated" if rec.truncated else "running")
     m = " ".join(f"{k}={rec.metrics[k]:.3f}" for k in sorted(rec.metrics))

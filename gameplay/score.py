@@ -30,7 +30,7 @@ from pathlib import Path
 
 from gameplay.metrics import NAVIGATION_KEYS, TrajectoryError, mean_metrics, navigation_metrics
 from scenarios.datasets import PATH_TYPES, NDHInstance, read_ndh
-from scenarios.errors import ScenarioError, UnknownViewpointError
+from scenarios.errors import DataFileError, ScenarioError, UnknownViewpointError
 from scenarios.graph import NavGraph, load_connectivity
 
 __all__ = ["PredictionError", "load_predictions", "score_predictions", "register", "run"]
@@ -56,10 +56,10 @@ def load_predictions(predictions: str | Path | Sequence[dict]) -> list[dict]:
             raise PredictionError(f"{path}: predictions file not found")
         try:
             data = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise PredictionError(f"{path}: not valid JSON ({exc})") from None
         except UnicodeDecodeError:
             raise PredictionError(f"{path}: not a UTF-8 text file") from None
+        except ValueError as exc:  # JSONDecodeError, or a number past Python's 4,300-digit limit
+            raise PredictionError(f"{path}: not valid JSON ({exc})") from None
         where = str(path)
     else:
         data, where = predictions, "predictions"
@@ -96,7 +96,7 @@ def _inst_idx(k: int, item: object) -> int:
     if not isinstance(item, dict):
         raise PredictionError(f"prediction {k}: expected an object {{inst_idx, trajectory}}")
     v = item.get("inst_idx")
-    if isinstance(v, str) and v.strip().isdigit():
+    if isinstance(v, str) and v.strip().isascii() and v.strip().isdigit() and len(v.strip()) < 19:
         v = int(v)
     if isinstance(v, bool) or not isinstance(v, int):
         raise PredictionError(f"prediction {k}: field 'inst_idx' must be an integer, got {v!r}")
@@ -122,7 +122,22 @@ def score_predictions(
         raise ScenarioError(f"unknown path type {path_type!r}: choose one of {', '.join(PATH_TYPES)}")
     preds = load_predictions(predictions)
     by_idx: dict[int, NDHInstance] = {inst.inst_idx: inst for inst in read_ndh(ndh_path)}
-    conn_dir = Path(data_dir) / "matterport" / "connectivity"
+    try:
+        rows = _score_rows(preds, by_idx, ndh_path, Path(data_dir), path_type)
+    except PredictionError as exc:  # name the predictions file (two are scored with --against)
+        if not isinstance(predictions, (str, Path)) or str(exc).startswith(f"{predictions}: "):
+            raise
+        raise PredictionError(f"{predictions}: {exc}", exc.inst_idx, exc.viewpoint) from None
+    summary = mean_metrics(rows, NAVIGATION_KEYS)
+    summary["instances"] = len(rows)
+    return summary, rows
+
+
+def _score_rows(
+    preds: list, by_idx: dict[int, NDHInstance], ndh_path: str | Path, data_dir: Path, path_type: str
+) -> list[dict]:
+    """The per-instance rows of :func:`score_predictions`."""
+    conn_dir = data_dir / "matterport" / "connectivity"
     graphs: dict[str, NavGraph] = {}
     seen: dict[int, int] = {}
     rows = []
@@ -141,7 +156,12 @@ def score_predictions(
         where = f"prediction {k} (instance {inst_idx}, scan {inst.scan})"
         graph = graphs.get(inst.scan)
         if graph is None:
-            graph = graphs[inst.scan] = load_connectivity(conn_dir / f"{inst.scan}_connectivity.json")[0]
+            try:
+                graph = graphs[inst.scan] = load_connectivity(conn_dir / f"{inst.scan}_connectivity.json")[0]
+            except DataFileError as exc:  # say which instance (of which file) needs the house
+                raise DataFileError(
+                    exc.path, f"{exc.detail} (needed by instance {inst_idx} of {ndh_path})"
+                ) from None
         for s, vp in enumerate(traj):
             if vp not in graph.index:
                 raise PredictionError(
@@ -163,9 +183,7 @@ def score_predictions(
         except UnknownViewpointError as exc:  # a reference or end pano missing from the graph
             raise ScenarioError(f"{ndh_path}: instance {inst_idx}: {exc}") from None
         rows.append({"inst_idx": inst_idx, "game_idx": inst.game_idx, "scan": inst.scan, **metrics})
-    summary = mean_metrics(rows, NAVIGATION_KEYS)
-    summary["instances"] = len(rows)
-    return summary, rows
+    return rows
 
 
 def _write_jsonl(path: Path, rows: list[dict]) -> None:

@@ -16,6 +16,11 @@ the navigator has taken ``max_steps`` navigation actions, or when a question wou
 Rewards are shared by the team: the reduction of shortest-path distance to the closest goal
 viewpoint at each move, ``success_bonus`` on stopping within ``success_radius`` metres of it, and
 ``-question_cost`` for each question.
+
+With ``guide_blind`` (off by default) the guide is not told where the navigator is: each answer takes
+the guide two steps, ``locate`` (its action is the id of the viewpoint it believes the navigator is
+at) and ``answer`` (as sighted, from the look-ahead of that belief), and each belief is scored
+(:meth:`GameState.localization_error`). See docs/localization.md.
 """
 
 from __future__ import annotations
@@ -28,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from gameplay.lookahead import JSON, LookaheadPlan, make_plan, turn_word
-from gameplay.record import EpisodeRecord, GoalMetrics, Utterance
+from gameplay.metrics import localization_metrics
+from gameplay.record import Belief, EpisodeRecord, GoalMetrics, Utterance
 from scenarios.graph import wrap_angle
 from scenarios.scene import Game, Scene
 
@@ -43,6 +49,9 @@ __all__ = [
     "STOP",
     "ASK",
     "TURN_ACTIONS",
+    "LOCATE",
+    "ANSWER",
+    "TAG_DIRECTIONS",
     "LookaheadPlan",
 ]
 
@@ -59,6 +68,8 @@ TURN_STEP = math.pi / 6  # 30 degrees per left/right/up/down
 FORWARD_CONE = math.pi / 6 + 1e-6  # a neighbour is "in view" for forward within 30 degrees of the centre
 
 PHASE_NAV, PHASE_QUESTION, PHASE_ANSWER, PHASE_DONE = "navigator", "questioner", "guide", "done"
+#: The blind guide's two steps of an answer (``GameState.guide_step``; the guide observes it as ``phase``).
+LOCATE, ANSWER = "locate", "answer"
 
 
 class IllegalActionError(ValueError):
@@ -84,6 +95,8 @@ class GameConfig:
     success_radius: float = 3.0
     max_degree: int = 13
     max_utterance: int = 512
+    guide_blind: bool = False
+    "the guide is not told where the navigator is: it locates it (a viewpoint id), then answers from there"
 
     def __post_init__(self) -> None:
         if self.mode not in (REGULAR, GENERAL):
@@ -100,6 +113,8 @@ class GameConfig:
         budget = self.question_budget
         if budget is not None and (isinstance(budget, bool) or not isinstance(budget, int) or budget < 0):
             raise ValueError(f"GameConfig.question_budget must be None or an integer >= 0, not {budget!r}")
+        if not isinstance(self.guide_blind, (bool, np.bool_)):
+            raise ValueError(f"GameConfig.guide_blind must be true or false, not {self.guide_blind!r}")
 
     @property
     def n_actions(self) -> int:
@@ -198,6 +213,10 @@ class GameState:
         self.last_reward = 0.0
         self.total_reward = 0.0
         self.phase = PHASE_NAV
+        self.guide_step = LOCATE if self.config.guide_blind else ANSWER
+        self.belief: int | None = None  # a blind guide's belief (node index) while it answers
+        self.beliefs: list[Belief] = []
+        self._answered_at = 1  # len(trajectory) at the last answer
         # the cost of regular mode's opening question is charged with the first action's reward
         self._carry = self._maybe_auto_ask()
 
@@ -213,6 +232,11 @@ class GameState:
     @property
     def viewpoint(self) -> str:
         return self.graph.ids[self.pos]
+
+    @property
+    def moves_since_answer(self) -> int:
+        """Moves (changes of viewpoint) since the guide's last answer, or since the start."""
+        return len(self.trajectory) - self._answered_at
 
     # ------------------------------------------------------------------ legality
     def candidates(self) -> np.ndarray:
@@ -339,18 +363,46 @@ class GameState:
             self.transcript.append(Utterance(self.steps, "questioner", self.question))
             self.phase = PHASE_ANSWER
             reward = 0.0
+        elif self.guide_step == LOCATE:
+            self._locate(action)
+            reward = 0.0
         else:
             answer = self._utterance(agent, action)
             self.transcript.append(Utterance(self.steps, "guide", answer))
             self.dialog_text += f"Q: {self.question}\nA: {answer}\n"
             self.question = ""
             self.phase = PHASE_NAV
+            self._answered_at = len(self.trajectory)
+            if self.config.guide_blind:
+                self.guide_step, self.belief = LOCATE, None
             reward = 0.0
         if self._carry:
             reward, self._carry = reward + self._carry, 0.0
         self.last_reward = reward
         self.total_reward += reward
         return reward
+
+    def _locate(self, action: Any) -> None:
+        """The blind guide's first step of an answer: the id of the viewpoint it believes the navigator
+        is at (surrounding whitespace ignored). Anything else is an :class:`IllegalActionError`."""
+        vid = self._utterance("guide", action).strip()
+        idx = self.graph.index.get(vid)
+        if idx is None:
+            raise IllegalActionError(
+                f"guide: belief {vid[:80]!r} is not a viewpoint of house {self.game.scan}: a blind guide "
+                "first plays the id of the viewpoint it believes the navigator is at (obs['phase'] == 'locate')"
+            )
+        self.belief = idx
+        self.beliefs.append(Belief(self.steps, vid, self.viewpoint, self.localization_error(idx)))
+        self.guide_step = ANSWER
+
+    def localization_error(self, believed: int) -> float:
+        """LE of a belief (node index): the geodesic metres to the navigator's viewpoint; between
+        viewpoints the graph does not connect, the straight-line metres."""
+        d = float(self.graph.dist[believed, self.pos])
+        if not math.isfinite(d):
+            d = float(np.linalg.norm(self.graph.positions[believed] - self.graph.positions[self.pos]))
+        return d
 
     def _utterance(self, agent: str, action: Any) -> str:
         if not isinstance(action, str):
@@ -491,25 +543,27 @@ class GameState:
         plan = self.lookahead_plan()
         return plan.step_dicts(plan.first_rel(self.heading)) if plan.steps else []
 
-    def lookahead_plan(self) -> LookaheadPlan:
-        """The heading-independent part of :meth:`lookahead_steps` and :meth:`guide_path_text` here
-        (memoised per viewpoint for the game)."""
-        key = (self.pos, self.config.lookahead)
+    def lookahead_plan(self, pos: int | None = None) -> LookaheadPlan:
+        """The heading-independent part of :meth:`lookahead_steps` and :meth:`guide_path_text` here, or
+        from node ``pos`` (a blind guide's belief); memoised per viewpoint for the game."""
+        pos = self.pos if pos is None else pos
+        key = (pos, self.config.lookahead)
         plan = self._plans.get(key)
         if plan is None:
-            plan = self._plans[key] = self._make_plan()
+            plan = self._plans[key] = self._make_plan(pos)
         return plan
 
-    def _make_plan(self) -> LookaheadPlan:
-        goal = int(self.goal_near[self.pos])
-        path = self.graph.shortest_path_idx(self.pos, goal)[: self.config.lookahead + 1]
-        return make_plan(self.scene, list(path), self.in_goal, self._here())
+    def _make_plan(self, pos: int) -> LookaheadPlan:
+        goal = int(self.goal_near[pos])
+        path = self.graph.shortest_path_idx(pos, goal)[: self.config.lookahead + 1]
+        return make_plan(self.scene, list(path), self.in_goal, self._here(pos))
 
-    def _here(self) -> dict:
+    def _here(self, pos: int | None = None) -> dict:
+        pos = self.pos if pos is None else pos
         return {
-            "room": self.scene.room_name(self.viewpoint),
-            "in_goal": bool(self.in_goal[self.pos]),
-            "distance_to_goal": round(float(self.goal_dist[self.pos]), 3),
+            "room": self.scene.room_name(self.graph.ids[pos]),
+            "in_goal": bool(self.in_goal[pos]),
+            "distance_to_goal": round(float(self.goal_dist[pos]), 3),
         }
 
     def guide_path_text(self, steps: list[dict] | None = None) -> str:
@@ -542,6 +596,9 @@ class GameState:
         metrics["questions"] = float(self.turns)
         metrics["steps"] = float(self.steps)
         metrics["reward"] = float(self.total_reward)
+        if self.config.guide_blind:
+            answers = sum(u.speaker == "guide" for u in self.transcript)
+            metrics.update(localization_metrics([b.error for b in self.beliefs], answers))
         return EpisodeRecord(
             game_id=self.game.game_id,
             scan=self.game.scan,
@@ -553,6 +610,7 @@ class GameState:
             metrics=metrics,
             terminated=self.terminated,
             truncated=self.truncated,
+            beliefs=list(self.beliefs),
         )
 
 
@@ -573,3 +631,5 @@ _OFFSET_WORD = [_offset_word(k) for k in range(12)]
 _DIRECTION_ORDER = ("ahead", "slightly left", "slightly right", "left", "right", "behind")
 #: each direction word, in the order of the tags text, with the heading offsets it covers
 _WORD_OFFSETS = tuple((w, tuple(k for k in range(12) if _OFFSET_WORD[k] == w)) for w in _DIRECTION_ORDER)
+#: direction word of the tags text -> the 30-degree heading offsets (clockwise) it covers
+TAG_DIRECTIONS: dict[str, tuple[int, ...]] = dict(_WORD_OFFSETS)

@@ -137,21 +137,21 @@ class _Record:
     def integer(self, name: str) -> int:
         v = self.get(name)
         if isinstance(v, bool) or not isinstance(v, int):
-            raise self.fail(f"field {name!r} must be an integer, got {v!r}")
+            raise self.fail(f"field {name!r} must be an integer, got {_short(v)}")
         return v
 
     def text(self, name: str, allow_empty: bool = False) -> str:
         v = self.get(name)
         if not isinstance(v, str) or (not v and not allow_empty):
             raise self.fail(
-                f"field {name!r} must be a {'' if allow_empty else 'non-empty '}string, got {v!r}"
+                f"field {name!r} must be a {'' if allow_empty else 'non-empty '}string, got {_short(v)}"
             )
         return v
 
     def number(self, name: str, value: object | None = None) -> float:
         v = self.get(name) if value is None else value
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.fail(f"field {name!r} must be a finite number, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+            raise self.fail(f"field {name!r} must be a finite number, got {_short(v)}")
         return float(v)
 
     def ids(self, name: str, allow_empty: bool = False) -> tuple[str, ...]:
@@ -180,7 +180,7 @@ class _Record:
             if k not in sp:
                 raise self.fail(f"field 'start_pano' is missing {k!r}")
         if not isinstance(sp["pano"], str) or not sp["pano"]:
-            raise self.fail(f"field 'start_pano.pano' must be a viewpoint id, got {sp['pano']!r}")
+            raise self.fail(f"field 'start_pano.pano' must be a viewpoint id, got {_short(sp['pano'])}")
         heading = self.number("start_pano.heading", sp["heading"])
         elevation = self.number("start_pano.elevation", sp["elevation"])
         return sp["pano"], heading, math.radians(elevation)
@@ -203,12 +203,26 @@ class _Record:
                 raise self.fail(f"{at}: 'nav_idx' must be a non-negative integer, got {nav_idx!r}")
             if n_nodes is not None and nav_idx >= n_nodes:
                 raise self.fail(f"{at}: 'nav_idx' {nav_idx} is past the last of {n_nodes} navigation steps")
-            if role not in _ROLES:
+            if not isinstance(role, str) or role not in _ROLES:
                 raise self.fail(f"{at}: 'role' must be 'navigator' or 'oracle', got {role!r}")
             if not isinstance(message, str):
                 raise self.fail(f"{at}: 'message' must be a string")
             turns.append(DialogTurn(nav_idx, _ROLES[role], message))
         return tuple(turns)
+
+
+def _finite(v: int | float) -> bool:
+    """A number that is a finite float (an integer too large for a float is not)."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+def _short(v: object) -> str:
+    """``repr(v)``, cut to one readable line (a huge integer, a long string)."""
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _load_list(path: str | Path, what: str) -> tuple[str, list]:
@@ -217,10 +231,10 @@ def _load_list(path: str | Path, what: str) -> tuple[str, list]:
         raise DataFileError(p, "file not found")
     try:
         data = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise DataFileError(p, f"not valid JSON ({exc})") from None
     except UnicodeDecodeError:
         raise DataFileError(p, "not a UTF-8 text file") from None
+    except ValueError as exc:  # JSONDecodeError, or a number past Python's 4,300-digit limit
+        raise DataFileError(p, f"not valid JSON ({exc})") from None
     if not isinstance(data, list):
         raise DataFileError(p, f"expected a JSON list of {what}, got {type(data).__name__}")
     return str(p), data
@@ -320,7 +334,9 @@ def _parse_cvdn(path: Path) -> list[CVDNDialog]:
             elif isinstance(s, str) and s:
                 stops.append(s)
             else:
-                raise r.fail(f"field 'stop_history': {s!r} is neither a viewpoint id nor a nav_steps index")
+                raise r.fail(
+                    f"field 'stop_history': {_short(s)} is neither a viewpoint id nor a nav_steps index"
+                )
         out.append(
             CVDNDialog(
                 idx=idx,

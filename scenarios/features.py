@@ -150,11 +150,17 @@ class ImageFeatureTSV:
         _set_field_limit()
         self.dim: int = int(dim) if dim is not None else 0
         self._feats: dict[tuple[str, str], np.ndarray] = {}
-        with self.path.open(newline="") as fh:
-            for line, row in enumerate(csv.reader(fh, delimiter="\t"), start=1):
-                if not row or (line == 1 and row[0] == "scanId"):
-                    continue
-                self._add_row(row, line)
+        line = 0
+        try:
+            with self.path.open(newline="") as fh:
+                for line, row in enumerate(csv.reader(fh, delimiter="\t"), start=1):
+                    if not row or (line == 1 and row[0] == "scanId"):
+                        continue
+                    self._add_row(row, line)
+        except UnicodeDecodeError:
+            raise DataFileError(self.path, f"not a UTF-8 text file (after line {line})") from None
+        except csv.Error as exc:
+            raise DataFileError(self.path, f"not a TSV file after line {line} ({exc})") from None
         if not self._feats:
             raise DataFileError(self.path, "no feature rows")
 

@@ -207,9 +207,12 @@ def _parse_records(records: object, path: str) -> tuple[list[str], np.ndarray, l
         if not isinstance(pose, list) or len(pose) != 16:
             raise DataFileError(path, f"{where}: field 'pose' must be a list of 16 numbers")
         try:
-            poses.append((float(pose[3]), float(pose[7]), float(pose[11])))
-        except (TypeError, ValueError):
+            xyz = (float(pose[3]), float(pose[7]), float(pose[11]))
+        except (TypeError, ValueError, OverflowError):
             raise DataFileError(path, f"{where}: field 'pose' holds a non-number") from None
+        if not all(math.isfinite(c) for c in xyz):
+            raise DataFileError(path, f"{where}: field 'pose' holds a non-finite position {xyz}")
+        poses.append(xyz)
         row = rec["unobstructed"]
         if not isinstance(row, list) or len(row) != n:
             raise DataFileError(path, f"{where}: field 'unobstructed' must be a list of {n} booleans")
@@ -253,11 +256,17 @@ def load_connectivity(path: str | Path, name: str | None = None) -> tuple[NavGra
     ``visible`` from it (used for what each view sees in a real house).
     """
     path = Path(path)
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except OSError as exc:  # a name too long for the file system (a scan id from a damaged file)
+        raise DataFileError(path, f"connectivity file not readable ({exc.strerror or exc})") from None
+    if not found:
         raise DataFileError(path, "connectivity file not found")
     try:
         records = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
+    except UnicodeDecodeError:
+        raise DataFileError(path, "not a UTF-8 text file") from None
+    except ValueError as exc:  # JSONDecodeError, or a number past Python's 4,300-digit limit
         raise DataFileError(path, f"not valid JSON ({exc})") from None
     scan = name or path.name.replace("_connectivity.json", "")
     ids, pos, edges, visible = _parse_records(records, str(path))

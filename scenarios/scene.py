@@ -206,7 +206,9 @@ def _read_json(path: Path) -> object:
         raise DataFileError(path, "file not found")
     try:
         return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
+    except UnicodeDecodeError:
+        raise DataFileError(path, "not a UTF-8 text file") from None
+    except ValueError as exc:  # JSONDecodeError, or a number past Python's 4,300-digit limit
         raise DataFileError(path, f"not valid JSON ({exc})") from None
 
 
@@ -261,8 +263,8 @@ def load_matterport_scene(data_dir: str | Path, scan: str, with_games: bool = Tr
     reg2pano, obj2reg, targets = load_cvdn_tables(data_dir)
     cvdn = data_dir / "cvdn"
     region_of: dict[str, str] = {}
-    for r, panos in (reg2pano.get(scan) or {}).items():
-        if not isinstance(panos, list):
+    for r, panos in _scan_entry(reg2pano, scan, cvdn / CVDN_FILES[0], dict).items():
+        if not isinstance(panos, list) or not all(isinstance(p, str) for p in panos):
             raise DataFileError(
                 cvdn / CVDN_FILES[0], f"scan {scan}, region {r}: expected a list of panoramas"
             )
@@ -270,7 +272,7 @@ def load_matterport_scene(data_dir: str | Path, scan: str, with_games: bool = Tr
             if p in graph:
                 region_of[p] = str(r)
     objs: dict[str, set[str]] = {}
-    for obj, regions in (obj2reg.get(scan) or {}).items():
+    for obj, regions in _scan_entry(obj2reg, scan, cvdn / CVDN_FILES[1], dict).items():
         if not isinstance(regions, list):
             raise DataFileError(
                 cvdn / CVDN_FILES[1], f"scan {scan}, object {obj}: expected a list of region ids"
@@ -282,7 +284,8 @@ def load_matterport_scene(data_dir: str | Path, scan: str, with_games: bool = Tr
         r: room_type(region_objects.get(r, ())) or f"room {r}"
         for r in sorted(set(region_of.values()) | set(region_objects), key=_num_key)
     }
-    games = _cvdn_games(scan, targets.get(scan) or [], graph, cvdn / CVDN_FILES[2]) if with_games else []
+    rows = _scan_entry(targets, scan, cvdn / CVDN_FILES[2], list)
+    games = _cvdn_games(scan, rows, graph, cvdn / CVDN_FILES[2]) if with_games else []
     return Scene(
         name=scan,
         graph=graph,
@@ -295,8 +298,20 @@ def load_matterport_scene(data_dir: str | Path, scan: str, with_games: bool = Tr
     )
 
 
+def _scan_entry(table: dict, scan: str, path: Path, kind: type) -> dict | list:
+    """``table[scan]`` (empty when absent), which must be a JSON object (``dict``) or list."""
+    entry = table.get(scan)
+    if entry is None:
+        return kind()
+    if not isinstance(entry, kind):
+        what = "an object keyed by id" if kind is dict else "a list of games"
+        raise DataFileError(path, f"scan {scan}: expected {what}, got {type(entry).__name__}")
+    return entry
+
+
 def _num_key(r: str) -> tuple[int, str]:
-    return (int(r), r) if r.isdigit() else (10**9, r)
+    # ASCII digits only ("²".isdigit() is true, int("²") fails), and short of Python's int-to-str limit
+    return (int(r), r) if r.isascii() and r.isdigit() and len(r) < 19 else (10**18, r)
 
 
 def _cvdn_games(scan: str, rows: list, graph: NavGraph, path: Path) -> list[Game]:

@@ -122,9 +122,9 @@ def _parse_one(spec: str, whole: str | None) -> tuple[str, tuple]:
         if not fields or len(fields) > 2:
             raise _malformed(spec, "expected procedural:N or procedural:N:SEED", whole)
         if not _is_uint(fields[0]) or int(fields[0]) < 1:
-            raise _malformed(spec, f"N must be a positive integer, got {fields[0]!r}", whole)
+            raise _malformed(spec, f"N must be a positive integer, got {_cut(fields[0])}", whole)
         if len(fields) == 2 and not _is_uint(fields[1]):
-            raise _malformed(spec, f"SEED must be a non-negative integer, got {fields[1]!r}", whole)
+            raise _malformed(spec, f"SEED must be a non-negative integer, got {_cut(fields[1])}", whole)
         return kind, (int(fields[0]), int(fields[1]) if len(fields) == 2 else 0)
     if kind == "cvdn":
         if not sep:
@@ -139,7 +139,12 @@ def _parse_one(spec: str, whole: str | None) -> tuple[str, tuple]:
 
 
 def _is_uint(text: str) -> bool:
-    return text.isascii() and text.isdigit()
+    """ASCII digits, at most 18 of them (Python refuses int() of 4,300 digits and more)."""
+    return text.isascii() and text.isdigit() and len(text) <= 18
+
+
+def _cut(text: str) -> str:
+    return repr(text) if len(text) <= 40 else repr(text[:37] + "...")
 
 
 def _split_specs(spec: str) -> list[tuple[str, tuple]]:
@@ -152,14 +157,19 @@ def _split_specs(spec: str) -> list[tuple[str, tuple]]:
 def _resolve_file(name: str, data_dir: Path | None) -> Path:
     """A relative path is looked up in the current directory, then under the data directory."""
     p = Path(name).expanduser()
-    if p.is_absolute():
-        if not p.is_file():
-            raise DataFileError(p, "file not found")
-        return p
-    candidates = [Path.cwd() / p] + ([data_dir / p] if data_dir is not None else [])
-    for c in candidates:
-        if c.is_file():
-            return c
+    try:
+        if p.is_absolute():
+            if not p.is_file():
+                raise DataFileError(p, "file not found")
+            return p
+        candidates = [Path.cwd() / p] + ([data_dir / p] if data_dir is not None else [])
+        for c in candidates:
+            if c.is_file():
+                return c
+    except (OSError, ValueError) as exc:  # a name too long, or holding a NUL byte
+        raise DataFileError(
+            p, f"not a readable file name ({getattr(exc, 'strerror', None) or exc})"
+        ) from None
     places = " or ".join(str(c.parent) for c in candidates)
     raise DataFileError(p, f"file not found (looked in {places})")
 

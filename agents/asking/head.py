@@ -9,8 +9,9 @@ frozen, trained navigator; its sigmoid is the probability of asking at this step
 
 A checkpoint directory holds ``asker.safetensors`` (the head; its metadata has the sizes) and
 ``asker.json`` (the navigator checkpoint it was trained on, that navigator's weight fingerprint, the
-training config and metrics). The head reads the navigator's own decoder state, so it refuses any
-other navigator (:class:`AskerNavigatorMismatch`).
+training config and metrics), written together atomically (:func:`save_asker`); a training run keeps
+it in ``OUT/head`` and loads as it (``learned:OUT``). The head reads the navigator's own decoder
+state, so it refuses any other navigator (:class:`AskerNavigatorMismatch`).
 
 The policy-search head of :mod:`agents.asking.search` (``gameplay train asker-search``) has the same
 format: one ``Linear`` (``hidden`` 0) on :func:`score_rows` only (``score_features``, no
@@ -31,8 +32,8 @@ import torch
 from torch import nn
 
 from agents.asking.policies import entropy
-from agents.checkpoints import resolve_checkpoint
-from scenarios.errors import ScenarioError
+from agents.checkpoints import resolve_checkpoint, writing_folder
+from scenarios.errors import ScenarioError, one_line
 
 __all__ = [
     "AskerHead",
@@ -49,6 +50,7 @@ __all__ = [
     "score_rows",
     "HeadInputs",
     "save_asker",
+    "save_asker_run",
     "load_asker",
     "ASKER_FORMAT",
 ]
@@ -262,14 +264,14 @@ class HeadInputs:
 
 # ----------------------------------------------------------------------------- checkpoints
 def save_asker(head: AskerHead, path: str | Path, info: Mapping[str, Any]) -> Path:
-    """Write ``asker.safetensors`` and ``asker.json`` (``info`` must name the navigator and its fingerprint)."""
+    """Write checkpoint folder ``path``: ``asker.safetensors`` and ``asker.json`` (``info`` must name the
+    navigator and its fingerprint), both at once (:func:`agents.checkpoints.writing_folder`: the folder
+    is replaced whole, so a kill leaves the previous head or the new one, never one file of each)."""
     from safetensors.torch import save_file
 
     for key in ("navigator", "navigator_fingerprint"):
         if key not in info:
             raise ValueError(f"save_asker: info needs {key!r}")
-    out = Path(path)
-    out.mkdir(parents=True, exist_ok=True)
     meta = {
         "format": "pt",
         "checkpoint_format": ASKER_FORMAT,
@@ -278,14 +280,21 @@ def save_asker(head: AskerHead, path: str | Path, info: Mapping[str, Any]) -> Pa
         "navigator_fingerprint": str(info["navigator_fingerprint"]),
     }
     state = {k: v.detach().contiguous().cpu() for k, v in head.state_dict().items()}
-    tmp = out / "asker.safetensors.tmp"
-    save_file(state, str(tmp), metadata=meta)
-    tmp.replace(out / "asker.safetensors")
     full = {"checkpoint_format": ASKER_FORMAT, "in_dim": head.in_dim, "hidden": head.hidden, **dict(info)}
-    tmpj = out / "asker.json.tmp"
-    tmpj.write_text(json.dumps(full, indent=2) + "\n")
-    tmpj.replace(out / "asker.json")
-    return out
+    with writing_folder(path) as tmp:
+        save_file(state, str(tmp / "asker.safetensors"), metadata=meta)
+        (tmp / "asker.json").write_text(json.dumps(full, indent=2) + "\n")
+    return Path(path)
+
+
+def save_asker_run(head: AskerHead, out: str | Path, info: Mapping[str, Any]) -> Path:
+    """Save the head of a training run into ``OUT/head`` (:func:`save_asker`); the files of an earlier
+    release's run, which kept them in ``OUT`` itself (and would be loaded first), go."""
+    out = Path(out)
+    path = save_asker(head, out / "head", info)
+    for name in ("asker.safetensors", "asker.json"):
+        (out / name).unlink(missing_ok=True)
+    return path
 
 
 def load_asker(path: str | Path) -> tuple[AskerHead, dict[str, Any]]:
@@ -295,13 +304,31 @@ def load_asker(path: str | Path) -> tuple[AskerHead, dict[str, Any]]:
 
     p = resolve_checkpoint(path, "asker")
     wfile, jfile = p / "asker.safetensors", p / "asker.json"
-    info = json.loads(jfile.read_text())
-    with safe_open(str(wfile), framework="pt") as f:
-        meta = f.metadata() or {}
+    try:
+        info = json.loads(jfile.read_text())
+    except (OSError, ValueError) as exc:  # unreadable, not UTF-8, not JSON
+        raise ScenarioError(f"{jfile}: not an asking head's asker.json ({one_line(exc)})") from None
+    if not isinstance(info, dict):
+        raise ScenarioError(f"{jfile}: not an asking head's asker.json (expected a JSON object)")
+    try:
+        with safe_open(str(wfile), framework="pt") as f:
+            meta = f.metadata() or {}
+        weights = load_file(str(wfile))
+    except Exception as exc:  # safetensors' own error: a truncated or damaged file
+        if not (type(exc).__module__.startswith("safetensors") or isinstance(exc, OSError)):
+            raise
+        raise ScenarioError(f"{wfile}: damaged ({one_line(exc)[:300]})") from None
     if meta.get("navigator_fingerprint") != info.get("navigator_fingerprint"):
         raise ScenarioError(f"{p}: asker.json and asker.safetensors name different navigators")
-    head = AskerHead(int(meta.get("in_dim", info["in_dim"])), int(meta.get("hidden", info["hidden"])))
-    head.load_state_dict(load_file(str(wfile)))
+    try:
+        head = AskerHead(int(meta.get("in_dim", info["in_dim"])), int(meta.get("hidden", info["hidden"])))
+        head.load_state_dict(weights)
+    except KeyError as exc:
+        raise ScenarioError(f"{jfile}: missing field {exc}") from None
+    except (TypeError, ValueError, OverflowError, RuntimeError) as exc:  # sizes, or weights of another head
+        raise ScenarioError(
+            f"{p}: asker.json and asker.safetensors do not fit ({one_line(exc)[:300]})"
+        ) from None
     head.eval()
     return head, info
 

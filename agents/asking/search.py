@@ -15,7 +15,7 @@ houses. Every candidate of an iteration plays the same games and seeds, in one b
 The head is saved as one ``Linear`` on the features with logit = ``scale`` * (score - T), so
 ``learned:DIR:P`` asks when score >= T + logit(P) / ``scale``: its threshold moves along the curve as T
 does for ``uncertainty:T``. ``OUT/search.json`` keeps the search state after each iteration, so a rerun
-resumes::
+resumes; the head goes to ``OUT/head`` (the run folder loads as it)::
 
     gameplay train asker-search --config agents/configs/asker-search-tiny.yaml --navigator runs/dg2-s0 \\
         --data ../shared/data --out runs/asker-search-s0
@@ -41,8 +41,9 @@ from agents.asking.head import (
     HeadInputs,
     attended_states,
     navigator_fingerprint,
-    save_asker,
+    save_asker_run,
 )
+from agents.checkpoints import write_file
 from agents.config import config_to_dict, run_trainer
 from scenarios.errors import ScenarioError
 
@@ -224,7 +225,7 @@ def _save_head(state: Mapping[str, Any], cfg: AskerSearchConfig, out: Path, info
     with torch.no_grad():
         head.net[0].weight.copy_(torch.tensor([[1.0, *w]]) * cfg.scale)
         head.net[0].bias.fill_(-cfg.scale * t)
-    save_asker(head, out, info)
+    save_asker_run(head, out, info)
 
 
 def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = False) -> dict[str, Any]:
@@ -252,7 +253,7 @@ def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = Fals
     t0 = time.time()
     while state["iteration"] < cfg.iterations:
         state = _iterate(state, cfg, navigator, games)
-        (out / STATE_FILE).write_text(json.dumps(state | {"key": _key(cfg, fingerprint)}, indent=2) + "\n")
+        write_file(out / STATE_FILE, json.dumps(state | {"key": _key(cfg, fingerprint)}, indent=2) + "\n")
         if not quiet:
             print(f"asker-search {json.dumps(state['history'][-1])}", file=sys.stderr)
     searched_t = float(state["mean"][-1])
@@ -293,7 +294,7 @@ def search(cfg: AskerSearchConfig, data_dir: Path, out: Path, quiet: bool = Fals
         "validation": validation,
         "seconds": round(time.time() - t0, 1),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_file(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -16,13 +16,16 @@ cross-entropy to predict *ask* vs *navigate*. Two label sources:
   is the ``oracle`` rule: 1 when its next move would leave the shortest path to the goal.
 
 The head is selected by the weighted loss on the validation houses of the navigator's split (human
-and oracle labels there); ``OUT/asker.json`` records the navigator checkpoint and its fingerprint.
+and oracle labels there) and saved in ``OUT/head`` (the run folder loads as it); ``OUT/head/asker.json``
+records the navigator checkpoint and its fingerprint.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import json
+import pickle
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -34,9 +37,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.asking.head import AskerHead, HeadInputs, navigator_fingerprint, save_asker
+from agents.asking.head import AskerHead, HeadInputs, navigator_fingerprint, save_asker_run
 from agents.asking.labels import LabelledSteps, TeacherRules, counterfactual_rollouts, rule_rollouts
-from agents.checkpoints import resolve_checkpoint
+from agents.checkpoints import resolve_checkpoint, write_file
 from agents.config import config_to_dict, run_trainer
 from scenarios.errors import ScenarioError
 from scenarios.scene import Game
@@ -450,12 +453,17 @@ def _cached_steps(
     needed = [cfg.oracle_weight > 0, cfg.counterfactual_weight > 0]  # the weights only gate rollouts
     cache = out / "steps.pt"
     if cache.is_file():
-        saved = torch.load(cache, weights_only=False)
+        try:
+            saved = torch.load(cache, weights_only=False)
+        except (RuntimeError, EOFError, ValueError, pickle.UnpicklingError):  # torn: extract again
+            saved = {}
         have = saved.get("rollouts_on", [True, True])
         if saved.get("key") == cache_key and all(h or not n for h, n in zip(have, needed)):
             return saved["steps"]
     steps = extract()
-    torch.save({"key": cache_key, "rollouts_on": needed, "steps": steps}, cache)
+    buf = io.BytesIO()
+    torch.save({"key": cache_key, "rollouts_on": needed, "steps": steps}, buf)
+    write_file(cache, buf.getvalue())  # whole or not at all
     return steps
 
 
@@ -578,7 +586,7 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
         "metrics": metrics,
         "history": history,
     }
-    save_asker(head, out, info)
+    save_asker_run(head, out, info)
     summary = {
         "asker": str(out),
         "navigator": str(nav_dir),
@@ -592,7 +600,7 @@ def train(cfg: AskerTrainConfig, data_dir: Path, out: Path, quiet: bool = False)
         "val_counterfactual": metrics.get("counterfactual_val", {}),
         "seconds": round(time.time() - t0, 1),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_file(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

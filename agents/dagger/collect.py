@@ -21,6 +21,8 @@ at each change, so a piece replays through the decoder exactly as play ran it
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -221,17 +223,48 @@ class Replay:
     """The aggregate of labelled dialog states (DAgger's dataset D), the newest ``capacity`` kept.
 
     A unit is one :class:`Piece`: a dialog state and the moves made under it, the example the
-    navigator is trained on (its decoder restarts at each dialog change, ``reset_on_dialog``)."""
+    navigator is trained on (its decoder restarts at each dialog change, ``reset_on_dialog``).
+
+    The pieces share their read-only arrays by content (a viewpoint's panorama, seen by many games, is
+    kept once), so the replay, and its copy in a checkpoint (:meth:`pieces`, :meth:`load`: pickling
+    keeps shared arrays shared), grows with the viewpoints visited rather than the moves made."""
 
     def __init__(self, capacity: int):
         self.items: deque[Piece] = deque(maxlen=max(1, int(capacity)))
+        self._arrays: dict[tuple, np.ndarray] = {}
 
     def __len__(self) -> int:
         return len(self.items)
 
+    def _shared(self, a: np.ndarray) -> np.ndarray:
+        if a.flags.writeable:  # not ours to share
+            return a
+        key = (a.dtype.str, a.shape, hashlib.blake2b(a.tobytes(), digest_size=16).digest())
+        return self._arrays.setdefault(key, a)
+
+    def _add(self, piece: Piece) -> None:
+        seg = dataclasses.replace(piece.segment, views=self._shared(piece.segment.views))
+        moves = tuple(
+            dataclasses.replace(m, views=self._shared(m.views), candidates=self._shared(m.candidates))
+            for m in piece.moves
+        )
+        self.items.append(Piece(piece.target, seg, moves))
+
     def extend(self, trajectories: Iterable[Trajectory]) -> None:
         for tr in trajectories:
-            self.items.extend(tr.pieces())
+            for piece in tr.pieces():
+                self._add(piece)
+
+    def pieces(self) -> list[Piece]:
+        """The pieces, oldest first (what :meth:`load` takes back)."""
+        return list(self.items)
+
+    def load(self, pieces: Iterable[Piece]) -> None:
+        """Append saved pieces (unpickled: their arrays are made read-only again, and shared)."""
+        for piece in pieces:
+            for a in (piece.segment.views, *(x for m in piece.moves for x in (m.views, m.candidates))):
+                a.flags.writeable = False
+            self._add(piece)
 
     def moves(self) -> int:
         return sum(len(p.moves) for p in self.items)

@@ -16,9 +16,12 @@ Each round:
 
 ``beta`` decays linearly from ``beta_start`` to 0 over ``beta_rounds``. Games come from procedural
 houses and from the CVDN games of the ``train`` houses of ``splits.json`` (:mod:`agents.dagger.houses`);
-validation and test houses are never played in training. ``OUT/last`` holds the model and the
-trainer state: a rerun with the same ``--out`` resumes there (with an empty replay, refilled by the
-next rounds). The log (``OUT/log.jsonl``) has the share of wall time spent collecting.
+validation and test houses are never played in training. ``OUT/last`` holds the model, the trainer
+state (optimizer, random state) and the replay (``replay.pkl``): a rerun with the same ``--out``
+resumes there, and a run killed and resumed ends with the weights of an uninterrupted one (unless
+``time_limit_min`` is set: the learning rate then follows the minutes spent as well). The log
+(``OUT/log.jsonl``) has the share of wall time spent collecting; the rows a killed run wrote after its
+last checkpoint are dropped when it resumes (and logged again).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import argparse
 import dataclasses
 import json
 import math
+import pickle
 import sys
 import time
 from dataclasses import dataclass
@@ -36,12 +40,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from agents.checkpoints import append_line, trim_jsonl, write_file, writing_folder
 from agents.config import changed_fields, claim_out, config_to_dict, describe_config, load_config
 from agents.dagger.batch import piece_batch
 from agents.dagger.collect import DaggerNavigator, Replay
 from agents.dagger.houses import HouseSplit, cvdn_spec, house_split
 from agents.dagger.mix import mixed
 from agents.precision import RateWatch, autocast, log_precision, parse_bf16
+from agents.rng import rng_state, set_rng_state
 from agents.visitron.model import VisitronConfig, VisitronNavigator, build_model
 from agents.visitron.train import _save
 from scenarios.errors import ScenarioError
@@ -132,6 +138,8 @@ over twice that (0 = no check)"
 
 #: Fields a resumed run may change (how long and how it runs).
 _RESUMABLE = {"rounds", "time_limit_min", "val_every", "threads", "bf16", "tuned_round_s"}
+#: The replay in ``OUT/last`` (its pickled pieces; the arrays they share are stored once).
+REPLAY_FILE = "replay.pkl"
 
 
 def lr_at(progress: float, cfg: DaggerConfig) -> float:
@@ -241,7 +249,7 @@ def _open_run(cfg: DaggerConfig, out: Path) -> bool:
             raise ScenarioError(
                 f"{out} holds a run with a different config ({', '.join(diff)} differ); use another --out"
             )
-    saved.write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
+    write_file(saved, json.dumps(config_to_dict(cfg), indent=2) + "\n")
     return resume
 
 
@@ -415,8 +423,7 @@ class _Run:
             "val_follower_gp": round(tr["follower_gp"], 4),
         }
         tr["history"].append(row)
-        with (self.out / "log.jsonl").open("a") as f:
-            f.write(json.dumps(row) + "\n")
+        append_line(self.out / "log.jsonl", json.dumps(row))
         extra = {
             "train_config": config_to_dict(self.cfg),
             "trainer": "dagger",
@@ -429,7 +436,12 @@ class _Run:
             _save(self.model, self.tok, self.out / "best", extra)
         tr["optimizer"] = self.opt.state_dict()
         tr["elapsed_s"] = self.spent()
-        _save(self.model, self.tok, self.out / "last", extra, tr)
+        tr["rng"] = rng_state()
+        with writing_folder(self.out / "last") as tmp:  # as agents.visitron.train._save, with the replay
+            self.model.save_pretrained(tmp, self.tok, extra=extra)
+            torch.save(tr, tmp / "trainer_state.pt")
+            with open(tmp / REPLAY_FILE, "wb") as f:
+                pickle.dump(self.replay.pieces(), f, protocol=pickle.HIGHEST_PROTOCOL)
         return improved
 
     def summary(self) -> dict:
@@ -447,12 +459,13 @@ class _Run:
             "first_losses": tr["losses"][:5],
             "last_losses": tr["losses"][-5:],
         }
-        (self.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        write_file(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
         return summary
 
 
 def _start(cfg: DaggerConfig, out: Path) -> _Run:
-    """Open (or resume) the run in ``out``: model, optimizer, trainer state, an empty replay."""
+    """Open (or resume) the run in ``out``: model, optimizer, trainer state, the replay (empty, or
+    that of ``OUT/last``)."""
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
     t_start = time.time()
@@ -462,6 +475,11 @@ def _start(cfg: DaggerConfig, out: Path) -> _Run:
     if resume:
         opt.load_state_dict(trainer["optimizer"])
     replay = Replay(cfg.replay_pieces)
+    if resume:
+        if (out / "last" / REPLAY_FILE).is_file():  # (runs of earlier releases refill an empty replay)
+            with open(out / "last" / REPLAY_FILE, "rb") as f:
+                replay.load(pickle.load(f))
+        trim_jsonl(out / "log.jsonl", "round", trainer["round"])  # rows after the checkpoint come again
     return _Run(cfg, out, model, tok, opt, trainer, replay, t_start, trainer.get("elapsed_s", 0.0))
 
 
@@ -484,6 +502,7 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     run.precision = "bf16" if bf16 else "fp32"
     watch = RateWatch("dagger", cfg.tuned_round_s, cfg.time_limit_min, cfg.rounds)
     first = run.trainer["round"]
+    set_rng_state(run.trainer.get("rng"))  # the dropout masks go on as in the run that wrote OUT/last
     bar = tqdm(
         range(first, cfg.rounds),
         initial=first,

@@ -66,8 +66,11 @@ backpropagates through the episode, so it plays in this process) and ray install
 instance with N CPUs unless ``ray_address`` names a cluster (or one is running). 0 workers (the
 default) plays the batch in lockstep here, as before.
 
-Outputs under ``--out``: ``last/`` (resumable: checkpoint + ``trainer_state.pt``), ``best/`` (best
-held-out GP), ``log.jsonl``, ``train_config.json``, ``summary.json``.
+Outputs under ``--out``: ``last/`` (resumable: checkpoint + ``trainer_state.pt``, with the optimizers
+and the run's own generators (its draws come from them, not from torch's global one), so a run killed
+and resumed ends with the weights of an uninterrupted one), ``best/`` (best held-out GP),
+``log.jsonl`` (the rows a killed run wrote after its last checkpoint are dropped when it resumes, and
+logged again), ``train_config.json``, ``summary.json``.
 
 The settings are :class:`~agents.finetune.config.GameplayTrainConfig` (importable from here too); what
 the trainer and its rollout workers both build from them (reward terms, games, partners, heads) is in
@@ -88,7 +91,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.checkpoints import resolve_checkpoint, writing_folder
+from agents.checkpoints import append_line, resolve_checkpoint, trim_jsonl, write_file, writing_folder
 from agents.config import claim_out, config_to_dict, describe_config, load_config
 from agents.finetune.builders import (
     HEADS_FILE,
@@ -318,18 +321,21 @@ def _open_run(
     if resume:
         _resume(run, last)
     run_cfg = {**config_to_dict(cfg), "navigator": str(navigator), "guide": guide, "questioner": questioner}
-    (out / "train_config.json").write_text(json.dumps(run_cfg, indent=2) + "\n")
+    write_file(out / "train_config.json", json.dumps(run_cfg, indent=2) + "\n")
     return run
 
 
 def _resume(run: _Run, last: Path) -> None:
-    """Restore the optimizers, counters, random state, episode draws and co-trained partners of ``last``."""
+    """Restore the optimizers, counters, random state, episode draws, evaluations and co-trained
+    partners of ``last``; the log rows written after it go (they come again)."""
     from safetensors.torch import load_model
 
     st = torch.load(last / "trainer_state.pt", weights_only=False)
     run.opt.load_state_dict(st["optimizer"])
     run.it, run.best_gp = int(st["iter"]), float(st["best_gp"])
     run.rng.set_state(st["rng"])
+    run.history = list(st.get("history", []))
+    trim_jsonl(run.out / "log.jsonl", "iter", run.it)
     for role, p in run.learners.items():  # (a partner that was not learning before starts from its name)
         if (last / role / "model.safetensors").is_file():
             load_model(p.model, str(last / role / "model.safetensors"))
@@ -352,8 +358,7 @@ def _evaluate(run: _Run, tag: str) -> dict[str, float]:
         for p in run.learners.values():
             p.sampling = True
     m.update(iter=run.it, split=tag)
-    run.log.write(json.dumps(m) + "\n")
-    run.log.flush()
+    run.log(m)
     run.history.append(m)
     return m
 
@@ -369,6 +374,7 @@ def _checkpoint(run: _Run) -> None:
         "iter": run.it,
         "best_gp": run.best_gp,
         "rng": run.rng.get_state(),
+        "history": run.history,
     }
     if run.partner_opt is not None:
         state["partner_optimizer"] = run.partner_opt.state_dict()
@@ -482,7 +488,7 @@ def _updates(run: _Run, progress: bool) -> None:
         if cfg.time_limit_min > 0 and time.time() - t0 > 60 * cfg.time_limit_min:
             break
         rec = _update(run)
-        run.log.write(json.dumps(rec) + "\n")
+        run.log(rec)
         bar.update(1)
         bar.set_postfix(reward=f"{rec['reward']:.2f}", gp=f"{rec['gp']:.2f}", q=f"{rec['questions']:.1f}")
         if run.it % cfg.eval_every == 0 or run.it == cfg.iters:
@@ -501,7 +507,7 @@ def train(
 ) -> dict[str, Any]:
     """Fine-tune ``navigator`` (a checkpoint dir) with the partners; resumes from ``out/last``."""
     run = _open_run(cfg, navigator, guide, questioner, out, data_dir)
-    run.log = (out / "log.jsonl").open("a")
+    run.log = lambda row: append_line(out / "log.jsonl", json.dumps(row))
     if run.it == 0:
         before = _evaluate(run, "before")
         run.best_gp = before["gp"]
@@ -513,10 +519,9 @@ def train(
         run.collector.close()
     if not run.history or run.history[-1]["iter"] != run.it:
         _checkpoint(run)
-    run.log.close()
     evals = [e for e in run.history if e["split"] != "train"]
     summary = {"iters": run.it, "best_gp": run.best_gp, "evals": evals, "out": str(out)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_file(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

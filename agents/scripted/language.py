@@ -4,6 +4,10 @@ Each look-ahead step of the guide's answer is one clause holding exactly one dir
 (``straight``, ``slightly left``, ``left``, ``around``...), and the answer says ``stop`` only when the
 described path ends in the goal room. :func:`parse_directions` reads it back (and reads human-like
 answers the same way).
+
+When the guide cannot see the navigator (the ``guide_blind`` rule), the template questioner says where
+the navigator is (:func:`describe_whereabouts`: the room, the objects in view by direction, the moves
+since the last answer) and the filter localizer reads it back (:func:`parse_whereabouts`).
 """
 
 from __future__ import annotations
@@ -11,6 +15,8 @@ from __future__ import annotations
 import math
 import re
 import string
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 from scenarios.graph import wrap_angle
 
@@ -24,6 +30,10 @@ __all__ = [
     "direction_word",
     "parse_tags",
     "clean_text",
+    "WHEREABOUTS_DIRECTIONS",
+    "Whereabouts",
+    "describe_whereabouts",
+    "parse_whereabouts",
 ]
 
 _PRINTABLE = frozenset(string.printable)
@@ -125,3 +135,84 @@ def clean_text(text: str, max_len: int = MAX_UTTERANCE) -> str:
         cut = text[: max_len + 1].rsplit(" ", 1)[0] if " " in text[:max_len] else text[:max_len]
         text = cut[:max_len].rstrip()
     return text
+
+
+# ----------------------------------------------------------------------------- whereabouts
+#: How a navigator the guide cannot see names each direction of its tags (``obs["tags"]``), in order.
+WHEREABOUTS_DIRECTIONS: dict[str, str] = {
+    "ahead": "Ahead of me",
+    "slightly left": "Slightly to my left",
+    "slightly right": "Slightly to my right",
+    "left": "To my left",
+    "right": "To my right",
+    "behind": "Behind me",
+}
+_PHRASE_WORD = {v: k for k, v in WHEREABOUTS_DIRECTIONS.items()}
+_ROOM_RE = re.compile(r"\bI'm in (?:the )?([^.]+?)\.")
+_SEEN_RE = re.compile("(" + "|".join(sorted(_PHRASE_WORD, key=len, reverse=True)) + r"): ([^.]*)\.")
+_MOVES_RE = re.compile(r"\bI've moved (\d+) steps? since\b|\bI haven't moved\b")
+
+
+@dataclass(frozen=True)
+class Whereabouts:
+    """What a description says of the navigator: its room, the objects it sees by direction word
+    (``ahead``, ``left``...) and its moves since the last answer (None where it does not say)."""
+
+    room: str | None = None
+    seen: dict[str, list[str]] = field(default_factory=dict)
+    moves: int | None = None
+
+
+def _room_phrase(room: str) -> str:
+    return room if re.match(r"^(room|area) \d", room) else f"the {room}"
+
+
+def describe_whereabouts(
+    room: str,
+    seen: Mapping[str, Sequence[str]],
+    moves: int | None,
+    ask: str,
+    first: bool = False,
+    max_len: int = MAX_UTTERANCE,
+) -> str:
+    """``"I'm in the kitchen. Ahead of me: stove, fridge. To my left: table. I've moved 4 steps since
+    your last answer. Where is the lamp?"``: the room, the objects ``seen`` by direction word (those of
+    :data:`WHEREABOUTS_DIRECTIONS`), the moves (``first``: no answer yet, so "since the start"), then
+    ``ask``. Objects are left out, the last of a round over the directions first, until it fits
+    ``max_len``; :func:`parse_whereabouts` reads it back."""
+    order = [w for w in WHEREABOUTS_DIRECTIONS if seen.get(w)]
+    names = {w: [clean_text(n, 64).replace(".", "").replace(",", "") for n in seen[w]] for w in order}
+    ranked = [(w, n) for k in range(max((len(v) for v in names.values()), default=0)) for w in order
+              for n in names[w][k : k + 1]]  # fmt: skip
+    since = "the start" if first else "your last answer"
+    if moves is None:
+        went = ""
+    elif moves == 0:
+        went = "I haven't moved yet." if first else "I haven't moved since your last answer."
+    else:
+        went = f"I've moved {moves} step{'s' if moves != 1 else ''} since {since}."
+    head = f"I'm in {_room_phrase(clean_text(room, 64).replace('.', ''))}."
+
+    def write(m: int) -> str:
+        kept = {w: [n for w2, n in ranked[:m] if w2 == w] for w in order}
+        parts = [f"{WHEREABOUTS_DIRECTIONS[w]}: {', '.join(kept[w])}." for w in order if kept[w]]
+        return " ".join([head, *parts, went, ask]).replace("  ", " ").strip()
+
+    for m in range(len(ranked), -1, -1):
+        text = write(m)
+        if len(text) <= max_len:
+            return text
+    return clean_text(write(0), max_len)
+
+
+def parse_whereabouts(text: str) -> Whereabouts:
+    """Read :func:`describe_whereabouts` back (any text: what it does not say is None or empty)."""
+    room = _ROOM_RE.search(text)
+    seen: dict[str, list[str]] = {}
+    for m in _SEEN_RE.finditer(text):
+        seen.setdefault(_PHRASE_WORD[m.group(1)], []).extend(
+            n.strip() for n in m.group(2).split(",") if n.strip()
+        )
+    moved = _MOVES_RE.search(text)
+    moves = None if moved is None else int(moved.group(1) or 0)
+    return Whereabouts(room.group(1).strip() if room else None, seen, moves)

@@ -1,4 +1,9 @@
-"""The template questioner: a few question templates conditioned on the target and what is in view."""
+"""The template questioner: a few question templates conditioned on the target and what is in view.
+
+When the guide cannot see the navigator (the ``guide_blind`` rule: the questioner's observation then
+has ``room`` and ``moves``), each question first says where the navigator is: its room, the objects in
+view by direction and its moves since the last answer (:func:`agents.scripted.language.describe_whereabouts`).
+"""
 
 from __future__ import annotations
 
@@ -7,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.scripted.common import SlotPolicy, _as_int
-from agents.scripted.language import MAX_UTTERANCE, clean_text, parse_tags
+from agents.scripted.common import SlotPolicy, _as_bool, _as_int
+from agents.scripted.language import MAX_UTTERANCE, clean_text, describe_whereabouts, parse_tags
 
 __all__ = ["TemplateQuestioner"]
 
@@ -25,13 +30,20 @@ def _listing(items: Sequence[str]) -> str:
 
 
 class TemplateQuestioner(SlotPolicy):
-    """Asks from a few templates conditioned on the target and what is in view (``obs["tags"]``)."""
+    """Asks from a few templates conditioned on the target and what is in view (``obs["tags"]``).
+
+    With ``describe`` (the default) and a blind guide, the question starts with where the navigator is
+    (see the module's docstring); ``describe=false`` asks as with a sighted guide.
+    """
 
     salt = 5
 
-    def __init__(self, seed_offset: int | str = 0, max_len: int | str = MAX_UTTERANCE):
+    def __init__(
+        self, seed_offset: int | str = 0, max_len: int | str = MAX_UTTERANCE, describe: bool | str = True
+    ):
         super().__init__(seed_offset)
         self.max_len = _as_int(max_len, "max_len")
+        self.describe = _as_bool(describe, "describe")
 
     def act(
         self,
@@ -44,6 +56,8 @@ class TemplateQuestioner(SlotPolicy):
 
     def question(self, obs: Mapping[str, Any], rng: np.random.Generator) -> str:
         """One question for one observation, drawing variety from ``rng``."""
+        if self.describe and "room" in obs:  # a blind guide: say where the navigator is first
+            return self.description(obs, rng)
         target = clean_text(str(obs.get("target", "")), 64) or "goal"
         tags = parse_tags(str(obs.get("tags", "")))
         ahead = [t for t in tags.get("ahead", []) if t != target]
@@ -64,3 +78,16 @@ class TemplateQuestioner(SlotPolicy):
         if any(target in names for names in tags.values()):
             options.append(f"I can see {_article(target)}. Is it in the goal room?")
         return clean_text(options[int(rng.integers(len(options)))], self.max_len)
+
+    def description(self, obs: Mapping[str, Any], rng: np.random.Generator) -> str:
+        """A blind guide's question: where the navigator is, what it sees and did, then what to do."""
+        target = clean_text(str(obs.get("target", "")), 64) or "goal"
+        asks = (f"Where is the {target}?", f"Which way to the {target}?", "Where should I go next?")
+        return describe_whereabouts(
+            str(obs.get("room", "")),
+            parse_tags(str(obs.get("tags", ""))),
+            int(obs["moves"]) if obs.get("moves") is not None else None,
+            asks[int(rng.integers(len(asks)))],
+            first=not obs.get("dialog"),
+            max_len=self.max_len,
+        )

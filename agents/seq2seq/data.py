@@ -13,8 +13,9 @@ model's source text, and :func:`step_features` the guide's look-ahead into numbe
 * scripted play: :func:`scripted_examples` plays FollowerNavigator + TemplateQuestioner + TemplateGuide
   in the env and records each (observation, utterance) through :class:`RecordingPolicy`.
 
-The source text starts with a style word (``human`` or ``scripted``), so one model pretrained on
-scripted dialogs and fine-tuned on human ones can speak either way when asked.
+The source text starts with a style word (``human`` or ``scripted``; ``r2r`` for the R2R examples of a
+guide trained with ``r2r_style: r2r``), so one model pretrained on scripted dialogs and fine-tuned on
+human ones can speak either way when asked.
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ __all__ = [
 
 GUIDE, QUESTIONER = "guide", "questioner"
 ROLES = (GUIDE, QUESTIONER)
-STYLES = ("human", "scripted")
+STYLES = ("human", "scripted", "r2r")
 #: Numbers per look-ahead step: sin, cos of the turn, stairs up, stairs down, distance / 5 m, in goal, valid.
 N_STEP_FEATURES = 7
 #: Objects named per room in the guide's input (the room's objects are listed once, on entering it).

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from agents.checkpoints import append_line, trim_jsonl, write_file
 from agents.config import config_to_dict, run_trainer
 from agents.seq2seq.data import Example, load_examples
 from agents.seq2seq.listener import LISTENERS
@@ -143,7 +144,7 @@ def _open(cfg: ListenerConfig, out: Path) -> None:
             raise ScenarioError(
                 f"{out} was trained with another config (fields {diff} differ): use a new --out"
             )
-    saved.write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
+    write_file(saved, json.dumps(config_to_dict(cfg), indent=2) + "\n")
 
 
 def fit(cfg: ListenerConfig, data_dir: Path | None, out: Path) -> dict[str, Any]:
@@ -171,6 +172,7 @@ def fit(cfg: ListenerConfig, data_dir: Path | None, out: Path) -> dict[str, Any]
     if resumed:
         state = torch.load(last / "trainer_state.pt", weights_only=False)
         opt.load_state_dict(state["optimizer"])
+        trim_jsonl(out / "log.jsonl", "step", state["step"])  # rows after the checkpoint come again
     pool = start_ckpt / "train_pairs.jsonl"
 
     def copy_pool(folder: Path) -> None:
@@ -211,14 +213,18 @@ def fit(cfg: ListenerConfig, data_dir: Path | None, out: Path) -> dict[str, Any]
                 "human_val_loss": round(validation_loss(model, human_val), 4),
                 "seconds": round(time.time() - t0, 1),
             }
-            with (out / "log.jsonl").open("a") as f:
-                f.write(json.dumps(rec) + "\n")
+            append_line(out / "log.jsonl", json.dumps(rec))
             print(f"[guide-listener] {json.dumps(rec)}", file=sys.stderr, flush=True)
             state["step"] = done
             if val_score > state["best"]:
                 state["best"] = val_score
                 save(out / "best", {"step": done, "val_listener_score": val_score}, False)
             save(last, {"step": done}, True)
+    return _write_summary(out, state)
+
+
+def _write_summary(out: Path, state: dict[str, Any]) -> dict[str, Any]:
+    """``OUT/summary.json``: the steps done, the listener score at the start and at its best."""
     summary = {
         "out": str(out),
         "steps": state["step"],
@@ -226,7 +232,7 @@ def fit(cfg: ListenerConfig, data_dir: Path | None, out: Path) -> dict[str, Any]
         "best_val_listener_score": state["best"],
         "start_human_val_loss": state.get("start_human_val_loss"),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_file(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

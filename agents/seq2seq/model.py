@@ -45,7 +45,7 @@ import torch
 from torch import nn
 
 from agents.seq2seq.decoding import _generators, _in_sub_vocabulary, _SeededSampler
-from scenarios.errors import ScenarioError
+from scenarios.errors import ScenarioError, one_line
 
 __all__ = [
     "Seq2SeqConfig",
@@ -96,6 +96,8 @@ class Seq2SeqConfig:
     def __post_init__(self) -> None:
         if self.role not in ("guide", "questioner"):
             raise ScenarioError(f"Seq2SeqConfig.role must be 'guide' or 'questioner', not {self.role!r}")
+        if self.attention_heads < 1:
+            raise ScenarioError(f"attention_heads must be >= 1, not {self.attention_heads}")
         if self.d_model % self.attention_heads:
             raise ScenarioError(
                 f"d_model {self.d_model} is not divisible by attention_heads {self.attention_heads}"
@@ -451,15 +453,58 @@ class Seq2SeqModel(nn.Module):
                     f"{src}: the checkpoint was made for another model config ({'; '.join(diff)})"
                 )
         saved = dataclasses.replace(saved, encoder_init="")  # the weights are in the checkpoint
-        model = cls(saved, load_tokenizer(str(src)))
+        _check_sizes(src, saved)  # before building: a config of huge sizes would allocate for minutes
+        tokenizer = load_tokenizer(str(src))  # ScenarioError when its files are damaged
+        try:
+            model = cls(saved, tokenizer)
+        except (RuntimeError, ValueError) as exc:  # sizes torch refuses (a negative width)
+            raise CheckpointError(f"{src}: {CONFIG_FILE} gives no model ({one_line(exc)[:300]})") from None
         try:
             load_model(model, str(src / WEIGHTS_FILE), strict=True)
         except (RuntimeError, ValueError) as exc:
             raise CheckpointError(
                 f"{src}: weights do not fit its {CONFIG_FILE} ({str(exc).splitlines()[0][:300]})"
             ) from None
+        except Exception as exc:  # safetensors' own error: a truncated or damaged file
+            if not type(exc).__module__.startswith("safetensors"):
+                raise
+            raise CheckpointError(f"{src}: {WEIGHTS_FILE} is damaged ({one_line(exc)[:300]})") from None
         model.eval()
         return model
+
+
+def _check_sizes(src: Path, cfg: Seq2SeqConfig) -> None:
+    """The sizes of ``cfg`` are those of the weights in ``src/model.safetensors`` (read from its header,
+    without loading them): d_model, layers, ffn_dim and the positions. CheckpointError otherwise."""
+    from safetensors import safe_open
+
+    path = src / WEIGHTS_FILE
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
+    except Exception as exc:  # safetensors' own error: a truncated or damaged file
+        if not (type(exc).__module__.startswith("safetensors") or isinstance(exc, OSError)):
+            raise
+        raise CheckpointError(f"{path}: damaged ({one_line(exc)[:300]})") from None
+
+    def layers(part: str) -> int:
+        prefix = f"bart.model.{part}.layers."
+        return len({k[len(prefix) :].split(".", 1)[0] for k in shapes if k.startswith(prefix)})
+
+    positions = max(cfg.max_source_len + cfg.n_features, cfg.max_target_len + 2) + 2  # BART's offset 2
+    expect = {
+        "d_model": (cfg.d_model, shapes.get("bart.model.encoder.embed_positions.weight", (0, None))[-1]),
+        "encoder_layers": (cfg.encoder_layers, layers("encoder")),
+        "decoder_layers": (cfg.decoder_layers, layers("decoder")),
+        "ffn_dim": (cfg.ffn_dim, shapes.get("bart.model.encoder.layers.0.fc1.weight", (None,))[0]),
+        "max_source_len/max_target_len/lookahead": (
+            positions,
+            shapes.get("bart.model.encoder.embed_positions.weight", (None,))[0],
+        ),
+    }
+    diff = [f"{k}: config {a}, weights {b}" for k, (a, b) in expect.items() if a != b]
+    if diff:
+        raise CheckpointError(f"{src}: weights do not fit its {CONFIG_FILE} ({'; '.join(diff)})")
 
 
 def read_checkpoint_config(folder: str | Path) -> Seq2SeqConfig:
@@ -468,16 +513,32 @@ def read_checkpoint_config(folder: str | Path) -> Seq2SeqConfig:
     path = src / CONFIG_FILE
     if not path.is_file() or not (src / WEIGHTS_FILE).is_file():
         raise CheckpointError(f"{src}: not a seq2seq checkpoint (needs {CONFIG_FILE} and {WEIGHTS_FILE})")
-    meta = json.loads(path.read_text())
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:  # unreadable, not UTF-8, not JSON
+        raise CheckpointError(f"{path}: not a seq2seq checkpoint config ({one_line(exc)})") from None
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{path}: not a seq2seq checkpoint config (expected a JSON object)")
     if meta.get("format_version") != FORMAT_VERSION:
         raise CheckpointError(
             f"{path}: format version {meta.get('format_version')!r}, expected {FORMAT_VERSION}"
         )
-    known = {f.name for f in dataclasses.fields(Seq2SeqConfig)}
-    unknown = sorted(set(meta["config"]) - known)
+    config = meta.get("config")
+    if not isinstance(config, dict):
+        raise CheckpointError(f"{path}: field 'config' must be an object of Seq2SeqConfig fields")
+    known = {f.name: f for f in dataclasses.fields(Seq2SeqConfig)}
+    unknown = sorted(set(config) - set(known))
     if unknown:
         raise CheckpointError(f"{path}: unknown config fields {unknown}")
-    return Seq2SeqConfig(**meta["config"])
+    for name, value in config.items():  # the types of the defaults (bool, int, float, str)
+        want = type(known[name].default)
+        ok = isinstance(value, want) and (want is bool or not isinstance(value, bool))
+        if not (ok or (want is float and isinstance(value, int) and not isinstance(value, bool))):
+            raise CheckpointError(f"{path}: config field {name!r} must be a {want.__name__}, got {value!r}")
+    try:
+        return Seq2SeqConfig(**config)
+    except ScenarioError as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
 
 
 def read_checkpoint_meta(folder: str | Path) -> dict:

@@ -43,7 +43,8 @@ class Seq2SeqPolicy:
         temperature, top_p: sampling parameters.
         num_beams: beam width for ``beam``.
         seed_offset: added to each episode's seed for sampling.
-        style: ``human`` (default) or ``scripted``: which kind of dialogs the model should imitate.
+        style: ``human`` (default), ``scripted`` or ``r2r`` (a guide trained with ``r2r_style: r2r``):
+            which kind of dialogs the model should imitate.
         max_len: longest utterance in characters (the env allows 512).
         min_tokens: generate at least this many tokens (as ``gameplay eval ... --min-tokens``).
         threads: torch CPU threads (0: leave torch's setting).

@@ -17,7 +17,10 @@ validation houses' R2R paths join the pre-training validation).
 
 ``--out DIR`` receives ``last/`` (model and trainer state, written at every validation: a rerun resumes
 from it), ``best/`` (lowest validation loss of the last phase), ``pretrained/`` (end of pre-training),
-``split.json``, the cached examples and ``log.jsonl``.
+``examples/`` (the split and the cached examples) and ``log.jsonl``. The trainer state holds the
+optimizer and the random state (the dropout masks), so a run killed and resumed ends with the weights
+of an uninterrupted one; the log rows a killed run wrote after its last checkpoint are dropped when it
+resumes (and logged again).
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.checkpoints import writing_folder
+from agents.checkpoints import append_line, trim_jsonl, write_file, writing_folder
 from agents.config import (
     check_lr_schedule,
     claim_out,
@@ -45,6 +48,7 @@ from agents.config import (
     load_config,
     lr_at,
 )
+from agents.rng import rng_state, set_rng_state
 from agents.seq2seq.data import (
     GUIDE,
     QUESTIONER,
@@ -72,6 +76,8 @@ class TrainConfig(Seq2SeqConfig):
     "human CVDN dialog files (whole dialogs, the CVDN dataset format)"
     r2r: list[str] = field(default_factory=list)
     "guide only: R2R files whose human instructions pre-train the guide (paths in held-out houses dropped)"
+    r2r_style: str = "human"
+    "style word of the R2R examples: human (the same as the NDH answers) or r2r (their own, so that the guide can be asked to answer as the R2R speaker: seq2seq:DIR,style=r2r)"
     test_fraction: float = 0.2
     "share of the human files' houses held out for evaluation (never trained on)"
     val_fraction: float = 0.15
@@ -224,6 +230,8 @@ def _r2r_parts(
 
     if not cfg.r2r:
         return {}
+    if cfg.r2r_style not in ("human", "r2r"):
+        raise ScenarioError(f"r2r_style: {cfg.r2r_style!r} is not one of human, r2r")
     if data_dir is None:
         raise ScenarioError("r2r: the R2R files need --data DIR (for the houses' graphs)")
     allowed = set(house_splits(data_dir)["train"]) - set(split["test"])
@@ -233,8 +241,10 @@ def _r2r_parts(
         scenes[scan] = load_matterport_scene(data_dir, scan, with_games=False)
     val = set(split["val"])
     return {
-        "r2r_train": r2r_examples([p for p in paths if p.scan not in val], scenes, cfg.lookahead),
-        "r2r_val": r2r_examples([p for p in paths if p.scan in val], scenes, cfg.lookahead),
+        "r2r_train": r2r_examples(
+            [p for p in paths if p.scan not in val], scenes, cfg.lookahead, cfg.r2r_style
+        ),
+        "r2r_val": r2r_examples([p for p in paths if p.scan in val], scenes, cfg.lookahead, cfg.r2r_style),
     }
 
 
@@ -350,11 +360,12 @@ def _open_run(cfg: TrainConfig, out: Path) -> None:
             raise ScenarioError(
                 f"{out} was trained with another config (fields {diff} differ): use a new --out, or delete {out}"
             )
-    saved_cfg.write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
+    write_file(saved_cfg, json.dumps(config_to_dict(cfg), indent=2) + "\n")
 
 
 def _cached_examples(cfg: TrainConfig, out: Path, data_dir: Path | None, log: Any) -> tuple[dict, dict]:
-    """(split, example parts), cached in ``OUT/examples`` so that a resumed run trains on the same ones."""
+    """(split, example parts), cached in ``OUT/examples`` (written whole, :func:`writing_folder`) so that
+    a resumed run trains on the same ones."""
     cache = out / "examples"
     if (cache / "split.json").is_file():
         split = json.loads((cache / "split.json").read_text())
@@ -363,10 +374,10 @@ def _cached_examples(cfg: TrainConfig, out: Path, data_dir: Path | None, log: An
         return split, parts
     data = prepare_data(cfg, data_dir, log)
     split, parts = data["split"], data["parts"]
-    cache.mkdir(exist_ok=True)
-    for name, ex in parts.items():
-        save_examples(cache / f"{name}.jsonl", ex)
-    (cache / "split.json").write_text(json.dumps(split, indent=2) + "\n")
+    with writing_folder(cache) as tmp:
+        for name, ex in parts.items():
+            save_examples(tmp / f"{name}.jsonl", ex)
+        (tmp / "split.json").write_text(json.dumps(split, indent=2) + "\n")
     return split, parts
 
 
@@ -430,8 +441,7 @@ def _validate(run: _Run, phase: _Phase, done: int, losses: list[float], t0: floa
         "val_loss": val,
         "seconds": round(time.time() - t0, 1),
     }
-    with (run.out / "log.jsonl").open("a") as f:
-        f.write(json.dumps(rec) + "\n")
+    append_line(run.out / "log.jsonl", json.dumps(rec))
     run.log(f"step {done}/{run.total} {phase.name}: train loss {rec['train_loss']:.3f}, val loss {val:.3f}")
     if math.isfinite(val) and val < state["phase_best"]:
         state["phase_best"] = val
@@ -470,7 +480,7 @@ def _train_phase(run: _Run, k_phase: int, phase: _Phase, start: int, final: bool
         out_of_time = deadline is not None and time.time() > deadline and done < end
         if done % cfg.eval_every == 0 or done == end or out_of_time:
             _validate(run, phase, done, losses, t0, final)
-            state.update(step=done, phase=phase.name, optimizer=opt.state_dict())
+            state.update(step=done, phase=phase.name, optimizer=opt.state_dict(), rng=rng_state())
             if out_of_time:
                 run.log(f"{phase.name}: time budget spent after {done - start} of {phase.steps} steps")
                 state["step"] = end
@@ -511,13 +521,18 @@ def train(cfg: TrainConfig, out: Path, data_dir: Path | None = None, progress: b
         total=total, initial=state["step"], desc=f"train {cfg.role}", disable=not progress, dynamic_ncols=True
     )
     run = _Run(cfg, out, model, state, info, human, total, bar, log)
+    if state["step"] > 0:
+        trim_jsonl(out / "log.jsonl", "step", state["step"])  # rows after the checkpoint come again
+    set_rng_state(state.get("rng"))  # the dropout masks go on as in the run that wrote OUT/last
     start = 0
     for k_phase, phase in enumerate(phases):
-        if state["step"] < start + phase.steps:
+        end = start + phase.steps
+        pretrained = phase.name == "pretrain" and state["step"] == end and not (out / "pretrained").is_dir()
+        if state["step"] < end:
             _train_phase(run, k_phase, phase, start, final=k_phase == len(phases) - 1)
-            if phase.name == "pretrain":
-                meta = dict(info, step=start + phase.steps, phase=phase.name)
-                _save(model, out / "pretrained", meta, human=human)
+            pretrained = phase.name == "pretrain"
+        if pretrained:  # (also when a kill came between the last checkpoint of pre-training and this)
+            _save(model, out / "pretrained", dict(info, step=end, phase=phase.name), human=human)
         start += phase.steps
     bar.close()
     if not best_dir.exists():  # no finite validation loss: keep the last model

@@ -300,12 +300,23 @@ class VisitronNavigator(nn.Module):
         try:
             info = json.loads(cfile.read_text())
             saved = VisitronConfig(**info["config"])
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        except (ValueError, KeyError, TypeError, AttributeError, ScenarioError) as exc:  # JSON, encoding too
             raise CheckpointError(f"{cfile}: not a VISITRON navigator config ({exc})") from None
-        with safe_open(str(wfile), framework="pt") as f:
-            meta = f.metadata() or {}
+        _check_types(saved, cfile)
+        try:
+            with safe_open(str(wfile), framework="pt") as f:
+                meta = f.metadata() or {}
+                shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
+        except Exception as exc:  # safetensors' own error type (a truncated or foreign file)
+            raise CheckpointError(f"{wfile}: not a readable safetensors file ({exc})") from None
+        _check_sizes(saved, shapes, wfile)
         # fields added since a checkpoint was written are missing from both copies and take their defaults
-        stored = json.loads(meta["visitron_config"]) if meta.get("visitron_config") else None
+        try:
+            stored = json.loads(meta["visitron_config"]) if meta.get("visitron_config") else None
+        except ValueError:
+            raise CheckpointError(f"{wfile}: its stored config is not JSON") from None
+        if stored is not None and not isinstance(stored, dict):
+            raise CheckpointError(f"{wfile}: its stored config is not a mapping")
         if stored is not None and {**dataclasses.asdict(saved), **stored} != dataclasses.asdict(saved):
             raise CheckpointError(f"{p}: config.json does not match the config stored in model.safetensors")
         if config is not None:
@@ -318,7 +329,10 @@ class VisitronNavigator(nn.Module):
                 )
             saved = dataclasses.replace(saved, max_steps=config.max_steps, dropout=config.dropout)
         model = cls(saved)
-        weights = load_file(str(wfile))
+        try:
+            weights = load_file(str(wfile))
+        except Exception as exc:  # safetensors' own error type
+            raise CheckpointError(f"{wfile}: not a readable safetensors file ({exc})") from None
         own = model.state_dict()
         missing = sorted(set(own) - set(weights))
         unexpected = sorted(set(weights) - set(own))
@@ -338,6 +352,39 @@ class VisitronNavigator(nn.Module):
             raise CheckpointError(f"{p}: weights do not fit the checkpoint's config: " + "; ".join(parts))
         model.load_state_dict(weights)
         return model
+
+
+_TYPES = {"int": (int,), "float": (int, float), "bool": (bool,), "str": (str,)}
+
+
+def _check_types(cfg: VisitronConfig, cfile: Path) -> None:
+    """Each field of a loaded config has its declared type (a damaged file may hold anything)."""
+    for f in dataclasses.fields(cfg):
+        ok = _TYPES.get(str(f.type))
+        v = getattr(cfg, f.name)
+        if ok and (not isinstance(v, ok) or (isinstance(v, bool) and bool not in ok)):
+            raise CheckpointError(f"{cfile}: config field {f.name!r} must be {f.type}, not {v!r}"[:300])
+        if str(f.type) == "int" and v < 0:
+            raise CheckpointError(f"{cfile}: config field {f.name!r} must be >= 0, not {v}")
+
+
+def _check_sizes(cfg: VisitronConfig, shapes: dict[str, tuple[int, ...]], wfile: Path) -> None:
+    """The config's sizes against the tensors in the weights file's header, before a model of that
+    config is built (a damaged config could ask for any size)."""
+    want = {
+        "bert.embeddings.word_embeddings.weight": (cfg.vocab_size, cfg.hidden_size),
+        f"bert.encoder.layer.{cfg.num_layers - 1}.intermediate.dense.weight": (
+            cfg.intermediate_size,
+            cfg.hidden_size,
+        ),
+        "lstm.weight_hh": (4 * cfg.decoder_hidden, cfg.decoder_hidden),
+    }
+    extra_layer = f"bert.encoder.layer.{cfg.num_layers}.intermediate.dense.weight"
+    bad = [f"{k}: checkpoint {shapes.get(k)}, config {v}" for k, v in want.items() if shapes.get(k) != v]
+    if extra_layer in shapes:
+        bad.append(f"more than num_layers={cfg.num_layers} encoder layers")
+    if bad:
+        raise CheckpointError(f"{wfile}: the weights do not fit config.json ({'; '.join(bad)})")
 
 
 def build_model(config: VisitronConfig, tokenizer: Any) -> VisitronNavigator:

@@ -18,7 +18,11 @@ the tokenizer) that ``init`` of the navigator config points at::
     gameplay train navigator --config agents/configs/navigator-tiny.yaml --set init=runs/pretrain/encoder ...
 
 ``OUT/encoder/visual_projection.safetensors`` holds the pretrained visual projection (``vis_proj``),
-which the navigator's ``build_model`` loads together with the encoder. Training is resumable (``OUT/last``); ``OUT/log.jsonl`` holds the train and held-out losses.
+which the navigator's ``build_model`` loads together with the encoder. Training is resumable
+(``OUT/last``: the model, optimizer, schedule, the loss averages and the random state, so that a
+run killed and resumed ends with the weights of an uninterrupted one); ``OUT/log.jsonl`` holds the
+train and held-out losses (the rows a killed run logged after its last checkpoint are dropped when it
+resumes, and logged again).
 """
 
 from __future__ import annotations
@@ -37,8 +41,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from agents.checkpoints import writing_folder
+from agents.checkpoints import append_line, trim_jsonl, write_file, writing_folder
 from agents.config import changed_fields, config_to_dict, run_trainer
+from agents.rng import rng_state, set_rng_state
 from agents.visitron.features import N_VIEWS
 from agents.visitron.model import VISUAL_PROJECTION, VisitronConfig, VisitronNavigator, build_model
 from agents.visitron.pretrain_data import (
@@ -253,8 +258,7 @@ def save_encoder(model: PretrainModel, tokenizer: Any, path: Path, info: dict) -
 
 
 def _log(out: Path, row: dict) -> None:
-    with (out / "log.jsonl").open("a") as f:
-        f.write(json.dumps(row) + "\n")
+    append_line(out / "log.jsonl", json.dumps(row))
 
 
 @torch.no_grad()
@@ -303,7 +307,7 @@ def _open_run(cfg: PretrainConfig, out: Path) -> bool:
         raise ScenarioError(
             f"{out} holds a run with a different config ({saved_cfg}: {', '.join(diff)} differ); use another --out"
         )
-    saved_cfg.write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
+    write_file(saved_cfg, json.dumps(config_to_dict(cfg), indent=2) + "\n")
     return resume
 
 
@@ -329,17 +333,22 @@ def _model_and_optimizer(
     return model, params, opt, sched
 
 
-def _resume(out: Path, model: PretrainModel, opt: torch.optim.Optimizer, sched: Any) -> dict[str, Any]:
-    """Load the model, optimizer and schedule of ``OUT/last``; returns its trainer state."""
+def _resume(
+    out: Path, model: PretrainModel, opt: torch.optim.Optimizer, sched: Any
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Load the model, optimizer and schedule of ``OUT/last``; returns its trainer state and the random
+    state to restore before the next step (None from a checkpoint written before it was saved)."""
     state = torch.load(out / "last" / "trainer_state.pt", weights_only=False)
     model.load_state_dict(state["model"])
     opt.load_state_dict(state["optimizer"])
     sched.load_state_dict(state["scheduler"])
-    return state["trainer"]
+    return state["trainer"], state.get("rng")
 
 
 def _checkpoint(run: _Run, it: int, ema: dict[str, float]) -> None:
-    """Held-out losses, then ``OUT/last`` (resumable) and ``OUT/encoder`` (what the navigator starts from)."""
+    """Held-out losses, then ``OUT/encoder`` (what the navigator starts from) and ``OUT/last``
+    (resumable), in that order: a run killed between the two resumes from the previous ``last`` and
+    writes ``encoder`` again."""
     from tqdm import tqdm
 
     model, trainer, last = run.model, run.trainer, run.out / "last"
@@ -352,18 +361,20 @@ def _checkpoint(run: _Run, it: int, ema: dict[str, float]) -> None:
     row.update({f"heldout_{k}": v for k, v in ev.items()})
     trainer["history"].append(row)
     trainer["iter"] = it
+    trainer["ema"] = dict(ema)
     _log(run.out, row)
+    save_encoder(
+        model, run.tokenizer, run.out / "encoder", {**run.run_info, "iter": it, "history": trainer["history"]}
+    )
     state = {
         "model": model.state_dict(),
         "optimizer": run.opt.state_dict(),
         "scheduler": run.sched.state_dict(),
         "trainer": trainer,
+        "rng": rng_state(),
     }
     with writing_folder(last) as tmp:
         torch.save(state, tmp / "trainer_state.pt")
-    save_encoder(
-        model, run.tokenizer, run.out / "encoder", {**run.run_info, "iter": it, "history": trainer["history"]}
-    )
     if not run.quiet:
         tqdm.write(
             f"step {it}: " + ", ".join(f"{k} {v:.3f}" for k, v in row.items() if k.startswith("heldout_")),
@@ -404,7 +415,7 @@ def _loop(run: _Run) -> int:
         desc="pretrain",
         file=sys.stderr,
     )
-    ema: dict[str, float] = {}
+    ema: dict[str, float] = dict(trainer.get("ema", {}))
     done = trainer["iter"]
     for it in bar:
         _step(run, it, ema)
@@ -438,8 +449,10 @@ def train(cfg: PretrainConfig, data_dir: Path, out: Path, quiet: bool = False) -
     tokenizer = load_tokenizer()
     model, params, opt, sched = _model_and_optimizer(cfg, train_t, features, tokenizer)
     trainer: dict[str, Any] = {"iter": 0, "history": [], "losses": []}
+    saved_rng = None
     if resume:
-        trainer = _resume(out, model, opt, sched)
+        trainer, saved_rng = _resume(out, model, opt, sched)
+        trim_jsonl(out / "log.jsonl", "iter", trainer["iter"])  # rows after the checkpoint come again
     model.train()
     tag_cache: dict[str, int] = {}
     erng = np.random.default_rng([cfg.seed, 999])
@@ -468,6 +481,7 @@ def train(cfg: PretrainConfig, data_dir: Path, out: Path, quiet: bool = False) -
         }
         trainer["history"].append(row)
         _log(out, row)
+    set_rng_state(saved_rng)  # the draws go on as the run that wrote OUT/last would have made them
     done = _loop(run)
     hist = trainer["history"]
     summary = {
@@ -479,7 +493,7 @@ def train(cfg: PretrainConfig, data_dir: Path, out: Path, quiet: bool = False) -
         "heldout_last": {k: v for k, v in hist[-1].items() if k.startswith("heldout_")},
         "seconds": round(time.time() - t0, 1),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_file(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.checkpoints import writing_folder
+from agents.checkpoints import trim_jsonl, writing_folder
 from agents.config import (
     changed_fields,
     check_lr_schedule,
@@ -42,6 +42,7 @@ from agents.config import (
     lr_at,
 )
 from agents.precision import RateWatch, autocast, log_precision, parse_bf16
+from agents.rng import rng_state, set_rng_state
 from agents.visitron.data import (
     SUPERVISION,
     EnvDrop,
@@ -459,6 +460,7 @@ def _validate(run: _Run, it: int, loss: float) -> None:
         _save(model, run.tokenizer, run.out / "best", {**run.extra, "iter": it, "val": summary})
     trainer["iter"] = it
     trainer["optimizer"] = run.opt.state_dict()
+    trainer["rng"] = rng_state()  # dropout draws go on from here after a resume
     _save(model, run.tokenizer, run.out / "last", {**run.extra, "iter": it, "val": summary}, trainer)
     if not run.quiet:
         tqdm.write(
@@ -518,7 +520,7 @@ def _loop(run: _Run) -> int:
         desc="train",
         file=sys.stderr,
     )
-    ema, done_it = None, trainer["iter"]
+    ema, done_it = trainer.get("loss_ema"), trainer["iter"]  # the logged loss average goes on after a resume
     base_lrs = [cfg.encoder_lr or cfg.lr, cfg.lr]  # (encoder, rest), as the param groups
     watch = RateWatch("train", cfg.tuned_step_s, cfg.time_limit_min, cfg.iters, after=20)
     for it in bar:
@@ -527,6 +529,7 @@ def _loop(run: _Run) -> int:
         if not run.quiet:
             watch.tick(time.time() - t0)
         ema = lv if ema is None else 0.95 * ema + 0.05 * lv
+        trainer["loss_ema"] = ema
         bar.set_postfix(loss=f"{ema:.3f}")
         done_it = it + 1
         trainer.setdefault("losses", []).append(round(lv, 4))
@@ -565,6 +568,9 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
             + (f", resuming at iteration {trainer['iter']}" if resume else ""),
             file=sys.stderr,
         )
+    if resume:  # as the killed run left off: its random state, its log up to its last checkpoint
+        set_rng_state(trainer.get("rng"))
+        trim_jsonl(out / "log.jsonl", "iter", trainer["iter"])
     done_it = _loop(run)
     summary = {
         "iters": done_it,

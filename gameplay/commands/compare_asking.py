@@ -109,15 +109,18 @@ def grid_spec(
     games: str,
     seeds: int,
     rules: Mapping[str, Any],
+    localizer: str | None = None,
 ) -> Any:
     """The tournament of the grid (one lineup per point, named by its asking spec), validated: one
-    point per family is built (so a policy that cannot drive the navigator fails before any game)."""
+    point per family is built (so a policy that cannot drive the navigator fails before any game).
+    ``localizer`` goes with the rule ``guide_blind`` (see docs/localization.md)."""
     from gameplay.tournament.spec import parse_spec
 
     def spec(pts: Sequence[GridPoint], check: bool) -> Any:
         lineups = [
             {"name": p.asking, "navigator": navigator, "guide": guide, "questioner": questioner}
             | {"asking": p.asking}
+            | ({"localizer": localizer} if localizer is not None else {})
             for p in pts
         ]
         raw = {"name": OUT_NAME, "scenarios": [games], "seeds": seeds, "mode": "general", **rules}
@@ -353,6 +356,7 @@ def compare_asking(
     batch_size: int = 16,
     n_resamples: int = 2000,
     progress: bool = True,
+    localizer: str | None = None,
 ) -> dict[str, Any]:
     """Play the grid (resuming what ``out`` already holds) and write its table, plot and areas, holding
     ``out``'s lock: while another live process holds it, this raises :class:`gameplay.lock.FolderInUse`."""
@@ -360,7 +364,7 @@ def compare_asking(
     from gameplay.tournament.runner import run_tournament
     from gameplay.tournament.store import ResultStore
 
-    spec = grid_spec(points, navigator, guide, questioner, games, seeds, dict(rules or {}))
+    spec = grid_spec(points, navigator, guide, questioner, games, seeds, dict(rules or {}), localizer)
     with folder_lock(out, "gameplay compare-asking"):  # run_tournament re-enters it
         summary = run_tournament(
             spec, out, data_dir=data_dir, workers=workers, batch_size=batch_size, progress=progress
@@ -432,6 +436,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         p.add_argument(flag, default=None, help=f"{what}, comma-separated, or none (default {_csv(default)})")
     p.add_argument("--max-steps", type=int, default=40)
     p.add_argument("--max-turns", type=int, default=20)
+    p.add_argument(
+        "--guide-blind",
+        action="store_true",
+        help="the guide locates the navigator first (docs/localization.md)",
+    )
+    p.add_argument(
+        "--localizer", default=None, help="with --guide-blind: filter (default), random, oracle, none"
+    )
     p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
     p.add_argument("--threads", type=int, default=None, help=THREADS_HELP)
     p.add_argument("--batch-size", type=int, default=16)
@@ -468,7 +480,9 @@ def run(args: argparse.Namespace) -> int:
         games=args.games,
         seeds=args.seeds,
         data_dir=args.data,
-        rules={"max_steps": args.max_steps, "max_turns": args.max_turns},
+        rules={"max_steps": args.max_steps, "max_turns": args.max_turns}
+        | ({"guide_blind": True} if args.guide_blind else {}),
+        localizer=args.localizer,
         workers=args.workers,
         batch_size=args.batch_size,
         n_resamples=args.resamples,

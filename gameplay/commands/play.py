@@ -11,14 +11,17 @@ from pathlib import Path
 import numpy as np
 
 from gameplay.env import raw_env
+from gameplay.metrics import LOCALIZATION_KEYS, mean_metrics
 from gameplay.play import BatchRunner, play_episode
-from gameplay.policy import lineup_labels, make_lineup
+from gameplay.policy import NO_LOCALIZER, REGISTRY, lineup_labels, make_lineup
 from gameplay.record import EpisodeRecord
 from gameplay.state import GameConfig
 from gameplay.threads import THREADS_HELP, limit_threads
 from scenarios.sets import load_game_set
 
 SUMMARY_KEYS = ("gp", "spl", "sr", "osr", "ndtw", "questions", "steps")
+#: The localizer of ``--guide-blind`` games when ``--localizer`` is not given.
+DEFAULT_LOCALIZER = "filter"
 
 
 def add_game_options(p: argparse.ArgumentParser) -> None:
@@ -49,6 +52,11 @@ def add_game_options(p: argparse.ArgumentParser) -> None:
         default=None,
         help="questions per episode: ASK is masked (regular mode stops asking) after N (default: unlimited)",
     )
+    p.add_argument(
+        "--guide-blind",
+        action="store_true",
+        help="the guide is not told where the navigator is: it locates it first (docs/localization.md)",
+    )
 
 
 def game_rules(args: argparse.Namespace) -> dict:
@@ -61,6 +69,7 @@ def game_rules(args: argparse.Namespace) -> dict:
         "max_steps": args.max_steps,
         "question_cost": args.question_cost,
         "question_budget": args.question_budget,
+        **({"guide_blind": True} if getattr(args, "guide_blind", False) else {}),
     }
 
 
@@ -81,6 +90,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="general mode: never, always, every:K, random:P, uncertainty:T, oracle, learned:CKPT[:T], "
         "rl:DIR[:T]; add ,budget=N for at most N questions per episode (every:4,budget=3)",
+    )
+    p.add_argument(
+        "--localizer",
+        default=None,
+        help=f"with --guide-blind: where the guide believes the navigator is: {', '.join(sorted(REGISTRY['localizer']))}, "
+        f"module:Class, or {NO_LOCALIZER} (the guide locates itself; default {DEFAULT_LOCALIZER})",
     )
     p.add_argument(
         "--episodes",
@@ -113,8 +128,13 @@ def episode_list(n_games: int, episodes: int | None, seed: int) -> list[tuple[in
     return [(int(i), seed * 1_000_003 + int(i)) for i in idx]
 
 
-def summarise(records: list[EpisodeRecord]) -> dict:
+def summarise(records: list[EpisodeRecord], blind: bool = False) -> dict:
+    """Mean metrics over the episodes; ``blind`` (a blind guide) adds the localization metrics
+    (``le`` is mean LE), each the mean over the episodes that have it (null when none does)."""
     out = {k: float(np.mean([r.metrics[k] for r in records])) if records else 0.0 for k in SUMMARY_KEYS}
+    if blind:
+        means = mean_metrics([r.metrics for r in records], LOCALIZATION_KEYS)
+        out.update({k: means.get(k) for k in LOCALIZATION_KEYS})
     out["episodes"] = len(records)
     return out
 
@@ -145,6 +165,14 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"gameplay play: {_option_of(str(exc))}{exc}", file=sys.stderr)
         return 2
+    for option, value, least in (
+        ("--episodes", args.episodes, 0),
+        ("--batch-size", args.batch_size, 1),
+        ("--seed", args.seed, 0),
+    ):
+        if value is not None and value < least:
+            print(f"gameplay play: {option}: must be an integer >= {least}, not {value}", file=sys.stderr)
+            return 2
     limit_threads(args.threads)  # before any agent loads torch
     games = load_game_set(args.games, args.data)
     if args.asking is not None and args.mode != "general":
@@ -153,7 +181,12 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    lineup = make_lineup(args.navigator, args.questioner, args.guide, args.asking)
+    if args.localizer is not None and not args.guide_blind:
+        print("gameplay play: --localizer needs --guide-blind (a sighted guide knows where the navigator is)",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    localizer = (args.localizer or DEFAULT_LOCALIZER) if args.guide_blind else None
+    lineup = make_lineup(args.navigator, args.questioner, args.guide, args.asking, localizer=localizer)
     episodes = episode_list(len(games), args.episodes, args.seed)
     interactive = args.render is not None or "human" in (args.navigator, args.questioner, args.guide)
     if interactive:
@@ -175,10 +208,10 @@ def run(args: argparse.Namespace) -> int:
             batch_size=min(args.batch_size, len(episodes)),
         )
         records = runner.run(episodes)
-    labels = lineup_labels(args.navigator, args.questioner, args.guide, args.asking)
+    labels = lineup_labels(args.navigator, args.questioner, args.guide, args.asking, localizer)
     for rec in records:  # who played, as a tournament's records say it (the viewer shows it)
         rec.lineup = dict(labels)
-    summary = summarise(records)
+    summary = summarise(records, blind=args.guide_blind)
     if args.out:
         write_records(args.out, records, summary)
     print(json.dumps(summary))

@@ -1,5 +1,6 @@
 """The tournament report: leaderboards with bootstrap CIs, the navigator x guide table, paired tests,
-the asking-policy comparison and self-play vs cross-play, from a results directory.
+the asking-policy comparison, self-play vs cross-play and, when lineups play with a blind guide, their
+localization (LE, accuracy, DTC; :data:`LOCALIZATION_METRICS`), from a results directory.
 
 :func:`write_report` writes ``report.md``, ``report.json``, ``leaderboard.csv`` and PNG plots into the
 directory and returns the path of ``report.md``. :func:`status` counts done episodes per lineup.
@@ -23,7 +24,14 @@ from gameplay.tournament.spec import Lineup, TournamentSpec
 from gameplay.tournament.stats import N_RESAMPLES, Interval, bootstrap_ci, game_means, holm, paired_bootstrap
 from gameplay.tournament.store import ResultStore
 
-__all__ = ["write_report", "build_report", "status", "LEADERBOARD_METRICS", "MAX_ALL_PAIRS"]
+__all__ = [
+    "write_report",
+    "build_report",
+    "status",
+    "LEADERBOARD_METRICS",
+    "LOCALIZATION_METRICS",
+    "MAX_ALL_PAIRS",
+]
 
 #: (column, title, higher is better) for the per-metric leaderboards.
 LEADERBOARD_METRICS: tuple[tuple[str, str, bool], ...] = (
@@ -33,6 +41,16 @@ LEADERBOARD_METRICS: tuple[tuple[str, str, bool], ...] = (
     ("ndtw", "nDTW", True),
     ("questions", "Questions asked", False),
     ("steps", "Steps", False),
+)
+#: (column, title) of the localization table (blind-guide lineups; see gameplay.metrics.localization_metrics).
+LOCALIZATION_METRICS: tuple[tuple[str, str], ...] = (
+    ("gp", "GP (m)"),
+    ("sr", "SR"),
+    ("le", "LE (m)"),
+    ("le_last", "LE last (m)"),
+    ("loc_acc_0m", "acc@0m"),
+    ("loc_acc_3m", "acc@3m"),
+    ("dtc", "DTC"),
 )
 #: With more lineups than this, paired tests compare each lineup with the best one only.
 MAX_ALL_PAIRS = 8
@@ -51,8 +69,9 @@ def status(out_dir: str | Path) -> list[dict[str, Any]]:
     """Per lineup: episodes done and planned (planned is known once a run has started)."""
     with ResultStore.read(out_dir) as store:
         spec = store.spec()
-        plan = json.loads(store.meta().get("plan", "{}"))
-        done = dict(store.conn.execute("SELECT lineup, COUNT(*) FROM episodes GROUP BY lineup"))
+        plan = store.plan()
+        with store.reading():
+            done = dict(store.conn.execute("SELECT lineup, COUNT(*) FROM episodes GROUP BY lineup"))
     out = []
     for lu in spec.lineups:
         total = sum(plan.get(lu.name, {}).values()) if lu.name in plan else None
@@ -68,7 +87,7 @@ def build_report(out_dir: str | Path, n_resamples: int = N_RESAMPLES, seed: int 
         meta = store.meta()
         metrics = [m for m in store.metric_columns()]
         rows = store.rows(["lineup", "scenario", "game_id", "seed", "code_version", *metrics])
-    plan = json.loads(meta.get("plan", "{}"))
+        plan = store.plan()
     by_lineup: dict[str, list[dict]] = {lu.name: [] for lu in spec.lineups}
     for r in rows:
         by_lineup.setdefault(r["lineup"], []).append(r)
@@ -124,6 +143,15 @@ def build_report(out_dir: str | Path, n_resamples: int = N_RESAMPLES, seed: int 
             for r in results
         ],
         "self_play": _self_play(spec, results, n_resamples, seed),
+        "localization": [
+            {
+                "lineup": r.lineup.name,
+                "localizer": r.lineup.localizer,
+                **{m: _clean(r.intervals[m].to_dict()) for m, _ in LOCALIZATION_METRICS if m in metrics},
+            }
+            for r in results
+            if r.lineup.localizer is not None
+        ],
     }
     return report
 
@@ -144,6 +172,7 @@ def _describe(lu: Lineup) -> dict[str, Any]:
         "mode": lu.mode,
         "trained_with": lu.trained_with,
         "team": lu.team,
+        "localizer": lu.localizer,
     }
 
 
@@ -160,11 +189,11 @@ def _pairing(
     spec: TournamentSpec, results: Sequence[_LineupResult], n_resamples: int, seed: int
 ) -> dict[str, Any]:
     teams = list(dict.fromkeys(r.lineup.team for r in results))
-    guides = list(dict.fromkeys(r.lineup.guide for r in results))
+    guides = list(dict.fromkeys(r.lineup.guide_label for r in results))
     cells = []
     for t in teams:
         for g in guides:
-            members = [r for r in results if r.lineup.team == t and r.lineup.guide == g]
+            members = [r for r in results if r.lineup.team == t and r.lineup.guide_label == g]
             if not members:
                 continue
             vals = list(_pool(members, "gp").values())
@@ -315,6 +344,7 @@ def _markdown(rep: dict[str, Any]) -> str:
         _md_paired_tests,
         _md_asking,
         _md_self_play,
+        _md_localization,
     ):
         md += section(rep)
     md += [
@@ -487,6 +517,29 @@ def _md_self_play(rep: Mapping[str, Any]) -> list[str]:
                 _short(r["gap"]),
             ]
             for r in sp["rows"]
+        ],
+    )
+
+
+def _md_localization(rep: Mapping[str, Any]) -> list[str]:
+    """The blind-guide lineups: GP, SR and how well the guide knew where the navigator was."""
+    rows = rep.get("localization") or []
+    if not rows:
+        return []
+    md = [
+        "## Localization (blind guide)",
+        "",
+        "Mean [95% CI] per lineup whose guide is not told where the navigator is: LE is the geodesic "
+        "error of the guide's belief at each answer (mean over an episode's answers, and at its last), "
+        "acc@0m / acc@3m the share of answers located exactly / within 3 m, DTC the dialog turns. "
+        "Episodes without an answer have no LE (—, not 0).",
+        "",
+    ]
+    return md + _table(
+        ["lineup", "localizer", *[t for _, t in LOCALIZATION_METRICS]],
+        [
+            [r["lineup"], f"`{r['localizer']}`", *[_fmt(r.get(m) or {}) for m, _ in LOCALIZATION_METRICS]]
+            for r in rows
         ],
     )
 

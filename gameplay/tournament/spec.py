@@ -18,15 +18,17 @@ Example (``scenarios/tournaments/demo.yaml`` is a full one)::
 Top-level keys: ``lineups``, ``scenarios``, ``seeds``, the rules (:data:`RULE_DEFAULTS`), and ``name``,
 ``description`` and ``data`` (the data directory for real houses, relative to the current directory;
 ``--data`` overrides it). Lineup keys: ``name``, ``navigator``, ``questioner`` and ``guide`` (default
-``template``), ``asking`` (general mode), ``options`` (role -> keyword options), ``trained_with``, and
-any rule. A lineup may also be just a navigator name.
+``template``), ``asking`` (general mode), ``localizer`` (with ``guide_blind: true``: ``filter``, the
+default, ``random``, ``oracle``, ``module:Class`` or ``none``; docs/localization.md), ``options`` (role
+-> keyword options), ``trained_with``, and any rule. A lineup may also be just a navigator name.
 
 Every lineup plays the same (game, seed) episodes, so results are paired; the environment seed of an
 episode depends only on (scenario, game id, seed index) (:func:`episode_seed`). Agents are checked by
 resolving them once when the spec is loaded, so a typo fails before any game is played.
 
 The validated spec has a canonical form (:meth:`TournamentSpec.to_dict`: each lineup with its full,
-effective rules; ``name``, ``description`` and ``data`` left out as they do not change results) and
+effective rules; ``name``, ``description`` and ``data`` left out as they do not change results, and
+``guide_blind`` and ``localizer`` left out when off, so that specs from before them keep their hash) and
 its :attr:`~TournamentSpec.hash` is the sha256 of that form's canonical JSON.
 """
 
@@ -36,6 +38,7 @@ import difflib
 import hashlib
 import importlib
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,7 +46,7 @@ from typing import Any
 
 import yaml
 
-from scenarios.errors import ScenarioError
+from scenarios.errors import ScenarioError, one_line
 from scenarios.sets import SPEC_FORMS, parse_game_set_spec
 
 __all__ = [
@@ -58,7 +61,9 @@ __all__ = [
     "canonical_json",
 ]
 
-ROLES = ("navigator", "questioner", "guide", "asking")
+ROLES = ("navigator", "questioner", "guide", "asking", "localizer")
+#: The localizer of a blind-guide lineup that names none.
+DEFAULT_LOCALIZER = "filter"
 
 #: The game rules a spec may set (top level, or per lineup) and their defaults (as GameConfig's).
 RULE_DEFAULTS: dict[str, Any] = {
@@ -71,16 +76,19 @@ RULE_DEFAULTS: dict[str, Any] = {
     "question_cost": 0.0,
     "success_bonus": 3.0,
     "success_radius": 3.0,
+    "guide_blind": False,
 }
+#: Rules left out of the canonical form (and so of the hash) when at their default.
+_OPTIONAL_RULES = ("guide_blind",)
 _CHOICES = {"mode": ("regular", "general"), "action_space": ("viewpoint", "turn")}
 _INT_RULES = ("lookahead", "ask_every", "max_turns", "max_steps")
 _FLOAT_RULES = ("question_cost", "success_bonus", "success_radius")
 
 _META_KEYS = ("name", "description", "data")
 TOP_KEYS = _META_KEYS + ("lineups", "scenarios", "seeds") + tuple(RULE_DEFAULTS)
-LINEUP_KEYS = ("name", "navigator", "questioner", "guide", "asking", "options", "trained_with") + tuple(
-    RULE_DEFAULTS
-)
+LINEUP_KEYS = (
+    "name", "navigator", "questioner", "guide", "asking", "localizer", "options", "trained_with",
+) + tuple(RULE_DEFAULTS)  # fmt: skip
 
 
 _AGENT_DEFAULTS: dict[str, str | None] = {
@@ -88,6 +96,7 @@ _AGENT_DEFAULTS: dict[str, str | None] = {
     "questioner": "template",
     "guide": "template",
     "asking": None,
+    "localizer": None,
 }
 
 
@@ -110,7 +119,8 @@ def episode_seed(scenario: str, game_id: str, seed_index: int) -> int:
 @dataclass(frozen=True)
 class Lineup:
     """One team: the agents (registered names or ``module:Class``), their options and the rules they
-    play under. ``trained_with`` is the guide a (learned) navigator was trained with, if declared."""
+    play under. ``trained_with`` is the guide a (learned) navigator was trained with, if declared;
+    ``localizer`` is set exactly when the rules make the guide blind."""
 
     name: str
     navigator: str
@@ -120,6 +130,13 @@ class Lineup:
     options: dict[str, dict[str, Any]] = field(default_factory=dict)
     trained_with: str | None = None
     rules: dict[str, Any] = field(default_factory=lambda: dict(RULE_DEFAULTS))
+    localizer: str | None = None
+
+    @property
+    def guide_label(self) -> str:
+        """The guide, and for a blind guide its localizer (``template (blind: filter)``): the columns
+        of the navigator x guide table."""
+        return self.guide if self.localizer is None else f"{self.guide} (blind: {self.localizer})"
 
     @property
     def mode(self) -> str:
@@ -147,7 +164,8 @@ class Lineup:
         return " + ".join(parts)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        rules = {k: v for k, v in self.rules.items() if k not in _OPTIONAL_RULES or v != RULE_DEFAULTS[k]}
+        out = {
             "name": self.name,
             "navigator": self.navigator,
             "questioner": self.questioner,
@@ -155,8 +173,11 @@ class Lineup:
             "asking": self.asking,
             "options": {k: dict(v) for k, v in sorted(self.options.items())},
             "trained_with": self.trained_with,
-            "rules": dict(sorted(self.rules.items())),
+            "rules": dict(sorted(rules.items())),
         }
+        if self.localizer is not None:
+            out["localizer"] = self.localizer
+        return out
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Lineup:
@@ -169,19 +190,22 @@ class Lineup:
             options={k: dict(v) for k, v in (d.get("options") or {}).items()},
             trained_with=d.get("trained_with"),
             rules={**RULE_DEFAULTS, **(d.get("rules") or {})},
+            localizer=d.get("localizer"),
         )
 
     def build(self) -> dict[str, Any]:
         """The three policies of this lineup, freshly resolved (see :func:`gameplay.policy.make_lineup`)."""
         from gameplay.policy import make_lineup
 
-        return make_lineup(self.navigator, self.questioner, self.guide, self.asking, self.options)
+        return make_lineup(
+            self.navigator, self.questioner, self.guide, self.asking, self.options, localizer=self.localizer
+        )
 
     def labels(self) -> dict[str, str]:
         """The agent names, as stored with each episode record (:func:`gameplay.policy.lineup_labels`)."""
         from gameplay.policy import lineup_labels
 
-        return lineup_labels(self.navigator, self.questioner, self.guide, self.asking)
+        return lineup_labels(self.navigator, self.questioner, self.guide, self.asking, self.localizer)
 
 
 @dataclass(frozen=True)
@@ -234,6 +258,8 @@ def load_spec(path: str | Path, check_agents: bool = True) -> TournamentSpec:
         text = p.read_text()
     except OSError as exc:
         raise SpecError(f"{p}: cannot read the tournament spec ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise SpecError(f"{p}: not a UTF-8 text file") from None
     return parse_spec(text, source=p.name, check_agents=check_agents)
 
 
@@ -245,8 +271,8 @@ def parse_spec(
     if isinstance(text, str):
         try:
             raw = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise SpecError(f"{source}: not valid YAML: {exc}") from None
+        except (yaml.YAMLError, ValueError, RecursionError) as exc:  # ValueError: a 5,000-digit number
+            raise SpecError(f"{source}: not valid YAML: {one_line(exc)}") from None
         spec_text = text
     else:
         raw, spec_text = text, yaml.safe_dump(dict(text), sort_keys=False)
@@ -308,13 +334,16 @@ class _Validator:
             if key in _CHOICES:
                 if value not in _CHOICES[key]:
                     raise self.fail(at, f"must be one of {', '.join(_CHOICES[key])}, got {value!r}")
+            elif key == "guide_blind":
+                if not isinstance(value, bool):
+                    raise self.fail(at, f"must be true or false, got {value!r}")
             elif key in _INT_RULES:
                 if not _is_int(value) or value < 1:
                     raise self.fail(at, f"must be a positive integer, got {value!r}")
                 value = int(value)
             elif key in _FLOAT_RULES:
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise self.fail(at, f"must be a number, got {value!r}")
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
+                    raise self.fail(at, f"must be a number (finite), got {value!r}")
                 value = float(value)
             out[key] = value
         return out
@@ -385,6 +414,12 @@ class _Validator:
                     f"{where}.options.{role}", f"must be a mapping of keyword options, got {opts!r}"
                 )
         rules = self.rules(d, where, base)
+        if agents["localizer"] is not None and not rules["guide_blind"]:
+            raise self.fail(
+                f"{where}.localizer", "needs guide_blind: true (a sighted guide knows where the navigator is)"
+            )
+        if rules["guide_blind"] and agents["localizer"] is None:
+            agents["localizer"] = DEFAULT_LOCALIZER
         if agents["asking"] is not None and rules["mode"] != "general":
             raise self.fail(
                 f"{where}.asking", "needs mode general (in regular mode the game asks every ask_every steps)"
@@ -397,6 +432,8 @@ class _Validator:
             name = agents["navigator"] + (f"+{agents['asking']}" if agents["asking"] else "")
             if agents["guide"] != "template":
                 name += f"/{agents['guide']}"
+            if agents["localizer"] is not None:
+                name += f"/blind:{agents['localizer']}"
         if not isinstance(name, str) or not name.strip():
             raise self.fail(f"{where}.name", f"must be a non-empty string, got {name!r}")
         lu = Lineup(
@@ -408,6 +445,7 @@ class _Validator:
             options={str(k): dict(v) for k, v in options.items()},
             trained_with=trained_with.strip() if trained_with else None,
             rules=rules,
+            localizer=agents["localizer"],
         )
         try:
             canonical_json(lu.to_dict())
@@ -419,12 +457,12 @@ class _Validator:
 
     def resolve(self, lu: Lineup, where: str) -> None:
         """Build each agent once, so unknown names and bad options are reported against their key."""
-        from gameplay.policy import REGISTRY, resolve, split_budget
+        from gameplay.policy import NO_LOCALIZER, REGISTRY, resolve, split_budget
 
         built: dict[str, Any] = {}
         for role in ROLES:
             name = getattr(lu, role)
-            if name is None:
+            if name is None or (role == "localizer" and name == NO_LOCALIZER):
                 continue
             try:
                 base = split_budget(name)[0] if role == "asking" else name
@@ -458,6 +496,14 @@ def _strip(exc: BaseException) -> str:
     if msg.startswith("--") and ": " in msg:  # resolve()'s "--role 'name': why" prefix
         msg = msg.split(": ", 1)[1]
     return msg or type(exc).__name__
+
+
+def _finite(x: int | float) -> bool:
+    """Not NaN nor infinite, and an integer small enough for a float (``float(10**400)`` overflows)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
 
 
 def _is_int(x: Any) -> bool:

@@ -14,12 +14,14 @@ import json
 import re
 import sqlite3
 import subprocess
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 from gameplay.tournament.spec import SpecError, TournamentSpec
+from scenarios.errors import one_line
 
 __all__ = ["ResultStore", "METRIC_COLUMNS", "KEY_COLUMNS", "DB_NAME", "code_version", "EpisodeKey"]
 
@@ -145,8 +147,24 @@ class ResultStore:
             raise SpecError(
                 f"{out_dir}: no tournament results here (no {DB_NAME}); run `gameplay tournament run` first"
             )
-        conn = _connect(path)
-        return cls(path, conn)
+        conn = None
+        try:
+            conn = _connect(path)
+            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if not {"meta", "episodes"} <= tables:
+                raise SpecError(f"{path}: not a tournament results database (no meta and episodes tables)")
+            check = conn.execute("PRAGMA quick_check").fetchone()
+            if not check or check[0] != "ok":
+                raise SpecError(f"{path}: the database is damaged ({check[0] if check else 'no answer'})")
+            return cls(path, conn)
+        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:  # not SQLite at all, or a damaged file
+            if conn is not None:
+                conn.close()
+            raise SpecError(f"{path}: not a readable tournament results database ({exc})") from None
+        except SpecError:
+            if conn is not None:
+                conn.close()
+            raise
 
     def close(self) -> None:
         self.conn.close()
@@ -157,9 +175,18 @@ class ResultStore:
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
+    @contextmanager
+    def reading(self) -> Iterator[None]:
+        """Reads of a damaged store (a page or a text that cannot be decoded) as a SpecError naming it."""
+        try:
+            yield
+        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:
+            raise SpecError(f"{self.path}: a damaged tournament results database ({one_line(exc)})") from None
+
     # ------------------------------------------------------------------ meta
     def meta(self) -> dict[str, str]:
-        return dict(self.conn.execute("SELECT key, value FROM meta"))
+        with self.reading():
+            return dict(self.conn.execute("SELECT key, value FROM meta"))
 
     def set_meta(self, key: str, value: str) -> None:
         with self.conn:
@@ -170,10 +197,38 @@ class ResultStore:
         m = self.meta()
         if "spec_json" not in m:
             raise SpecError(f"{self.path}: no spec recorded in its meta table")
-        return TournamentSpec.from_dict(
-            json.loads(m["spec_json"]), name=m.get("spec_name", "tournament"), source=m.get("spec_source", "?"),
-            text=m.get("spec_text", ""),
-        )  # fmt: skip
+        try:
+            spec = TournamentSpec.from_dict(
+                json.loads(m["spec_json"]), name=m.get("spec_name", "tournament"),
+                source=m.get("spec_source", "?"), text=m.get("spec_text", ""),
+            )  # fmt: skip
+            same = spec.hash == m.get("spec_hash")
+        except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:  # not a spec's form
+            raise SpecError(f"{self.path}: meta 'spec_json' is not a tournament spec ({exc!r})") from None
+        if not same:  # the canonical form is hashed when the store is created
+            raise SpecError(
+                f"{self.path}: meta 'spec_json' does not match meta 'spec_hash' (a damaged store)"
+            )
+        return spec
+
+    def plan(self) -> dict[str, dict[str, int]]:
+        """The plan a run recorded (lineup -> scenario -> episodes), ``{}`` before the first run."""
+        raw = self.meta().get("plan")
+        if raw is None:
+            return {}
+        try:
+            plan = json.loads(raw)
+        except (TypeError, ValueError):
+            plan = None
+        ok = isinstance(plan, dict) and all(
+            isinstance(v, dict) and all(isinstance(n, int) and not isinstance(n, bool) for n in v.values())
+            for v in plan.values()
+        )
+        if not ok:
+            raise SpecError(
+                f"{self.path}: meta 'plan' is damaged; `gameplay tournament run` on the folder writes it again"
+            )
+        return plan
 
     # ------------------------------------------------------------------ rows
     def done_keys(self) -> set[EpisodeKey]:
@@ -212,10 +267,11 @@ class ResultStore:
     def rows(self, columns: Iterable[str] | None = None) -> list[dict[str, Any]]:
         """Every row as a dict (all columns by default), in key order."""
         cols = list(columns) if columns is not None else self._column_order()
-        cur = self.conn.execute(
-            f"SELECT {', '.join(cols)} FROM episodes ORDER BY lineup, scenario, game_id, seed"
-        )
-        return [dict(zip(cols, r)) for r in cur]
+        with self.reading():
+            cur = self.conn.execute(
+                f"SELECT {', '.join(cols)} FROM episodes ORDER BY lineup, scenario, game_id, seed"
+            )
+            return [dict(zip(cols, r)) for r in cur]
 
     def metric_columns(self) -> list[str]:
         """The metric columns present (the standard ones first)."""

@@ -144,22 +144,101 @@ def _read_source(path: Path, data_dir: str | Path | None, games: str | None, loo
 def _parse_record(text: str, where: Path, line: str) -> EpisodeRecord:
     try:
         d = json.loads(text)
-    except json.JSONDecodeError as exc:
+    except ValueError as exc:  # JSONDecodeError, or a number past Python's 4,300-digit limit
         raise DataFileError(where, f"{line}: not valid JSON ({exc})") from None
     if not isinstance(d, dict) or not isinstance(d.get("trajectory"), list) or not d["trajectory"]:
         raise DataFileError(where, f"{line}: not an episode record (no trajectory)")
+    _check_fields(d, where, line)
     try:
         return EpisodeRecord.from_dict(d)
     except TypeError as exc:
         raise DataFileError(where, f"{line}: not an episode record ({exc})") from None
 
 
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v: Any) -> bool:
+    """A finite number (an integer too large for a float is not)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+#: field -> (check, what it must be) of the fields of an episode record that the viewer reads
+_RECORD_CHECKS: dict[str, tuple[Any, str]] = {
+    "game_id": (lambda v: isinstance(v, str) and v, "a non-empty string"),
+    "scan": (lambda v: isinstance(v, str) and v, "a non-empty string"),
+    "target": (lambda v: isinstance(v, str), "a string"),
+    "seed": (lambda v: v is None or (_is_int(v) and abs(v) < 2**63), "an integer or null"),
+    "trajectory": (lambda v: all(isinstance(x, str) and x for x in v), "a list of viewpoint ids"),
+    "transcript": (
+        lambda v: (
+            isinstance(v, list)
+            and all(
+                isinstance(u, dict)
+                and set(u) == {"step", "speaker", "text"}
+                and _is_int(u["step"])
+                and u["step"] >= 0
+                and isinstance(u["speaker"], str)
+                and isinstance(u["text"], str)
+                for u in v
+            )
+        ),
+        "a list of {step, speaker, text} utterances (step an integer >= 0)",
+    ),
+    "ask_steps": (
+        lambda v: isinstance(v, list) and all(_is_int(x) and x >= 0 for x in v),
+        "a list of integers >= 0",
+    ),
+    "metrics": (
+        lambda v: isinstance(v, dict) and all(isinstance(k, str) and _is_number(x) for k, x in v.items()),
+        "an object of finite numbers",
+    ),
+    "terminated": (lambda v: isinstance(v, bool), "true or false"),
+    "truncated": (lambda v: isinstance(v, bool), "true or false"),
+    "lineup": (
+        lambda v: isinstance(v, dict) and all(x is None or isinstance(x, str) for x in v.values()),
+        "an object of agent names",
+    ),
+}
+
+
+def _check_fields(d: dict, where: Path, line: str) -> None:
+    """Each field of a record present in ``d`` has the type the viewer reads (DataFileError naming it)."""
+    for name, (check, what) in _RECORD_CHECKS.items():
+        if name in d and not check(d[name]):
+            raise DataFileError(where, f"{line}: field {name!r} must be {what}")
+
+
+def _check_trajectories(
+    episodes: Sequence[tuple[str, EpisodeRecord]], games: dict[str, tuple[Game, Scene]], where: Path
+) -> None:
+    """Every viewpoint of every episode is in its game's house (DataFileError naming the episode)."""
+    for line, rec in episodes:
+        graph = games[rec.game_id][1].graph
+        for k, v in enumerate(rec.trajectory):
+            if v not in graph:
+                raise DataFileError(
+                    where, f"{line}: field 'trajectory' step {k}: viewpoint {v} is not in house {graph.name}"
+                )
+
+
 def _read_records(jsonl: Path, data_dir: str | Path | None, games: str | None, lookahead: int) -> _Source:
-    recs = [
-        _parse_record(text, jsonl, f"line {n}")
-        for n, text in enumerate(jsonl.read_text().splitlines(), 1)
+    try:
+        lines = jsonl.read_text().splitlines()
+    except UnicodeDecodeError:
+        raise DataFileError(jsonl, "not a UTF-8 text file") from None
+    numbered = [
+        (f"line {n}", _parse_record(text, jsonl, f"line {n}"))
+        for n, text in enumerate(lines, 1)
         if text.strip()
     ]
+    recs = [r for _, r in numbered]
     if not recs:
         raise DataFileError(jsonl, "no episode records")
     folder = jsonl.parent.name or "records"
@@ -170,13 +249,15 @@ def _read_records(jsonl: Path, data_dir: str | Path | None, games: str | None, l
     lineups = [
         {"name": n, **_agents_of(eps, n), **_means(eps, n)} for n in dict.fromkeys(e.lineup for e in eps)
     ]
+    found = _find_games(recs, jsonl, data_dir, games)
+    _check_trajectories(numbered, found, jsonl)
     return _Source(
         kind="records",
         title=f"records: {jsonl.parent}",
         path=jsonl,
         episodes=eps,
         lineups=lineups,
-        games=_find_games(recs, jsonl, data_dir, games),
+        games=found,
         plots=[],
         notes=["intervals: 95% bootstrap over episodes"],
     )
@@ -224,27 +305,21 @@ def _read_tournament(path: Path, data_dir: str | Path | None, games: str | None)
     db = path / "results.sqlite"
     if not rows:
         raise ViewError(f"{db}: no episodes stored yet; run `gameplay tournament run` first")
-    rep = None
-    if (path / "report.json").is_file():
-        try:
-            rep = json.loads((path / "report.json").read_text())
-        except json.JSONDecodeError:
-            rep = None
+    rep = _written_report(path / "report.json", len(rows), spec.hash)
     notes = []
-    if not rep or rep.get("episodes", {}).get("stored") != len(rows) or rep.get("spec_hash") != spec.hash:
+    if rep is None:
         rep = build_report(path)
         rep["plots"] = []
         notes.append("plots: run `gameplay tournament report` to add them")
     look = {lu.name: int(lu.rules.get("lookahead", 5)) for lu in spec.lineups}
-    eps = [
-        _Episode(
-            r["lineup"],
-            r["scenario"],
-            int(r["seed"]),
-            _parse_record(r["record"] or "", db, f"episode {r['lineup']}/{r['game_id']}/seed {r['seed']}"),
-            look.get(r["lineup"], 5),
-        )
+    numbered = [
+        (where, _parse_record(r["record"] or "", db, where))
         for r in rows
+        for where in [f"episode {r['lineup']}/{r['game_id']}/seed {r['seed']}"]
+    ]
+    eps = [
+        _Episode(r["lineup"], r["scenario"], int(r["seed"]), rec, look.get(r["lineup"], 5))
+        for r, (_, rec) in zip(rows, numbered)
     ]
     by_name = {x["name"]: x for x in rep["lineups"]}
     lineups = []
@@ -273,6 +348,7 @@ def _read_tournament(path: Path, data_dir: str | Path | None, games: str | None)
     missing = sorted({e.record.game_id for e in eps} - set(found))
     if missing:
         raise ViewError(f"{db}: game {missing[0]} is in none of the scenarios {', '.join(specs)}")
+    _check_trajectories(numbered, found, db)
     ci = rep.get("bootstrap", {})
     notes.insert(
         0,
@@ -288,6 +364,27 @@ def _read_tournament(path: Path, data_dir: str | Path | None, games: str | None)
         plots=[path / p for p in rep.get("plots", []) if (path / p).is_file()],
         notes=notes,
     )
+
+
+def _written_report(path: Path, stored: int, spec_hash: str) -> dict[str, Any] | None:
+    """``report.json`` as `gameplay tournament report` wrote it, when it is of these results (the same
+    spec and episode count) and whole; None otherwise (the report is then built again)."""
+    try:
+        rep = json.loads(path.read_text())
+    except (OSError, ValueError):  # missing, not UTF-8, not JSON
+        return None
+    if not isinstance(rep, dict) or rep.get("spec_hash") != spec_hash:
+        return None
+    episodes, lineups, order = rep.get("episodes"), rep.get("lineups"), rep.get("order")
+    if not isinstance(episodes, dict) or episodes.get("stored") != stored or not isinstance(order, list):
+        return None
+    if not isinstance(rep.get("bootstrap", {}), dict) or not isinstance(rep.get("plots", []), list):
+        return None
+    ok = isinstance(lineups, list) and all(
+        isinstance(x, dict) and isinstance(x.get("name"), str) and isinstance(x.get("metrics"), dict)
+        for x in lineups
+    )
+    return rep if ok else None
 
 
 def _games_of_set(spec: str, data_dir: str | Path | None) -> dict[str, tuple[Game, Scene]]:
@@ -324,7 +421,7 @@ def _find_games(
 
 
 def _scene_of_scan(scan: str, where: Path, data_dir: str | Path | None) -> Scene:
-    if scan.startswith("proc-") and scan[5:].isdigit():
+    if scan.startswith("proc-") and scan[5:].isascii() and scan[5:].isdigit() and len(scan) < 24:
         from scenarios.procedural import generate_house
 
         return generate_house(int(scan[5:]))

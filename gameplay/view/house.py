@@ -24,7 +24,7 @@ _ROOM_TYPE_ORDER = (
 
 
 def _num_key(r: str) -> tuple[int, str]:
-    return (int(r), r) if r.isdigit() else (10**9, r)
+    return (int(r), r) if r.isascii() and r.isdigit() and len(r) < 19 else (10**18, r)
 
 
 # ----------------------------------------------------------------------------- episodes

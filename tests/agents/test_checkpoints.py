@@ -32,8 +32,11 @@ def test_a_run_folder_resolves_to_its_best_then_last(tmp_path):
     assert resolve_checkpoint(s2s, "seq2seq") == s2s / "best"
     pre = _fake(tmp_path / "pre" / "encoder", "model.safetensors", config={"hidden_size": 32}).parent
     assert resolve_checkpoint(pre, "encoder") == pre / "encoder"
-    asker = _fake(tmp_path / "asker", "asker.json", "asker.safetensors")
-    assert resolve_checkpoint(asker, "asker") == asker
+    asker = _fake(tmp_path / "asker" / "head", "asker.json", "asker.safetensors").parent
+    assert resolve_checkpoint(asker, "asker") == asker / "head"
+    assert resolve_checkpoint(asker / "head", "asker") == asker / "head"
+    old = _fake(tmp_path / "asker-old", "asker.json", "asker.safetensors")  # an earlier release's run
+    assert resolve_checkpoint(old, "asker") == old
     assert [checkpoint_kind(p) for p in (run, s2s, pre, asker, tmp_path)] == [
         "navigator",
         "seq2seq",
@@ -47,7 +50,10 @@ def test_the_wrong_kind_says_what_the_folder_holds(tmp_path):
     s2s = _fake(tmp_path / "guide" / "best", "seq2seq_config.json", "model.safetensors").parent
     with pytest.raises(WrongCheckpointError, match="not a VISITRON navigator checkpoint.*holds a seq2seq"):
         resolve_checkpoint(s2s, "navigator")
-    with pytest.raises(WrongCheckpointError, match="not an asking head checkpoint; it holds none"):
+    with pytest.raises(
+        WrongCheckpointError,
+        match=r"not an asking head checkpoint or a training run holding one \(head/\); it holds none",
+    ):
         resolve_checkpoint(tmp_path, "asker")
     with pytest.raises(WrongCheckpointError, match="does not exist"):
         resolve_checkpoint(tmp_path / "nowhere", "seq2seq")

@@ -214,3 +214,167 @@ def test_a_crash_while_writing_the_weights_keeps_last_loadable(tmp_path, monkeyp
     assert json.loads((last / "config.json").read_text())["iter"] == 2
     k = next(iter(first))
     assert not torch.equal(VisitronNavigator.from_pretrained(last).state_dict()[k], first[k])
+
+
+# ----------------------------------------------------------------------------- files written whole, torn logs
+def test_files_are_written_whole_and_a_killed_write_is_tidied(tmp_path):
+    from agents.checkpoints import write_file
+
+    cfg = write_file(tmp_path / "train_config.json", '{"lr": 1}\n')
+    write_file(cfg, '{"lr": 2}\n')
+    assert cfg.read_text() == '{"lr": 2}\n' and sorted(p.name for p in tmp_path.iterdir()) == [cfg.name]
+    dead = _dead_pid()
+    (tmp_path / f".train_config.json.tmp-{dead}").write_text('{"lr": 3')  # a write killed midway
+    (tmp_path / "summary.json").write_text('{"iters": 4, "be')  # torn by an older, plain write
+    assert recover_run(tmp_path) == ["train_config.json", "summary.json"]  # the leftover, the torn file
+    assert sorted(p.name for p in tmp_path.iterdir()) == [cfg.name] and cfg.read_text() == '{"lr": 2}\n'
+
+
+def test_a_torn_last_log_line_is_dropped_and_resumed_rows_are_not_repeated(tmp_path):
+    from agents.checkpoints import append_line, repair_jsonl, trim_jsonl
+
+    log = tmp_path / "log.jsonl"
+    for step in (2, 4, 6):
+        append_line(log, json.dumps({"step": step, "loss": 1.0 / step}))
+    whole = log.read_text()
+    log.write_text(whole + '{"step": 8, "lo')  # killed while appending a row
+    assert repair_jsonl(log) and log.read_text() == whole
+    assert not repair_jsonl(log)  # nothing more to mend
+    log.write_text(whole + "{not json}\n")
+    assert recover_run(tmp_path) == ["log.jsonl"] and log.read_text() == whole
+    trim_jsonl(log, "step", 4)  # the run resumes from step 4: rows 6 come again
+    assert [json.loads(x)["step"] for x in log.read_text().splitlines()] == [2, 4]
+
+
+# ----------------------------------------------------------------------------- a full disk, a read-only folder
+def _questioner(tmp_path: Path, steps: int = 4) -> list[str]:
+    """``gameplay train questioner`` of a tiny seq2seq model on scripted dialogs (no data): 2 s."""
+    keys = dict(
+        d_model=32, encoder_layers=1, decoder_layers=1, attention_heads=2, ffn_dim=64,
+        max_source_len=96, max_target_len=12, scripted_games="procedural:1:3", scripted_episodes=6,
+        scripted_real_episodes=0, scripted_val_games="procedural:1:4", scripted_val_episodes=2,
+        batch_size=4, pretrain_steps=steps, eval_every=2, threads=1,
+    )  # fmt: skip
+    cfg = tmp_path / "questioner.yaml"
+    cfg.write_text("".join(f"{k}: {json.dumps(v)}\n" for k, v in keys.items()))
+    return ["train", "questioner", "--config", str(cfg), "--out", str(tmp_path / "run")]
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` but the lock (which each run rewrites with its pid)."""
+    files = [p for p in sorted(folder.rglob("*")) if p.is_file() and p.name != ".lock"]
+    return {str(p.relative_to(folder)): p.read_bytes() for p in files}
+
+
+def _one_line(capsys) -> str:
+    """The error line the command ended with (its progress lines aside); no traceback."""
+    err = capsys.readouterr().err
+    lines = err.replace("]gameplay ", "]\ngameplay ").splitlines()  # (after a progress bar's last draw)
+    errors = [line for line in lines if line.startswith("gameplay ")]
+    assert len(errors) == 1 and err.rstrip().endswith(errors[0]) and "Traceback" not in err, err[-2000:]
+    return errors[0]
+
+
+def test_a_full_disk_during_a_checkpoint_is_one_line_and_keeps_the_last_checkpoint(
+    tmp_path, monkeypatch, capsys
+):
+    """ENOSPC while ``last`` is written again (flushing its files): exit status 2, one line; the
+    previous ``last`` stays whole and loads, and a rerun with space again resumes from it."""
+    torch = pytest.importorskip("torch")
+    import errno
+
+    import agents.checkpoints as ck
+    from agents.seq2seq.model import Seq2SeqModel
+
+    run = tmp_path / "run"
+    real = ck._fsync_tree
+
+    def full(folder):
+        if Path(folder).name.startswith(".last.tmp-") and (run / "last").is_dir():
+            raise OSError(errno.ENOSPC, "No space left on device", str(Path(folder) / "model.safetensors"))
+        real(folder)
+
+    monkeypatch.setattr(ck, "_fsync_tree", full)
+    assert main(_questioner(tmp_path)) == 2
+    line = _one_line(capsys)
+    assert line.startswith("gameplay train: error: cannot write ") and "No space left on device" in line, line
+    assert torch.load(run / "last" / "trainer_state.pt", weights_only=False)["step"] == 2
+    Seq2SeqModel.from_pretrained(run / "last")
+    assert not [p.name for p in run.iterdir() if p.name.startswith(".last.")]
+    monkeypatch.setattr(ck, "_fsync_tree", real)
+    assert main(_questioner(tmp_path)) == 0  # space again: it resumes at step 2 and finishes
+    assert torch.load(run / "last" / "trainer_state.pt", weights_only=False)["step"] == 4
+
+
+@pytest.mark.parametrize("errno_name", ["ENOSPC", "EROFS"])
+def test_a_write_refused_by_the_disk_is_one_line_and_leaves_the_run_as_it_was(
+    tmp_path, monkeypatch, capsys, errno_name
+):
+    """Any write of a finished run's rerun (its config first) on a full or read-only disk."""
+    pytest.importorskip("torch")
+    import errno
+
+    import agents.checkpoints as ck
+
+    assert main(_questioner(tmp_path, steps=2)) == 0
+    run = tmp_path / "run"
+    before = _snapshot(run)
+    capsys.readouterr()
+    code = getattr(errno, errno_name)
+
+    def refuse(src, dst):
+        raise OSError(code, os.strerror(code), str(dst))
+
+    monkeypatch.setattr(ck.os, "replace", refuse)
+    assert main(_questioner(tmp_path, steps=2)) == 2
+    line = _one_line(capsys)
+    assert f"cannot write {run / 'train_config.json'}: {os.strerror(code)}" in line, line
+    monkeypatch.undo()
+    assert _snapshot(run) == before  # nothing changed, nothing left behind
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root ignores permissions")
+def test_a_read_only_run_folder_is_one_line_and_stays_readable(tmp_path, capsys):
+    pytest.importorskip("torch")
+    from agents.seq2seq.model import Seq2SeqModel
+
+    assert main(_questioner(tmp_path, steps=2)) == 0
+    run = tmp_path / "run"
+    before = _snapshot(run)
+    capsys.readouterr()
+    paths = [run, *run.rglob("*")]
+    modes = {p: p.stat().st_mode for p in paths}
+    try:
+        for p in paths:
+            p.chmod(modes[p] & ~0o222)
+        assert main(_questioner(tmp_path, steps=2)) == 2
+        line = _one_line(capsys)
+        assert "cannot write" in line and "Permission denied" in line, line
+        assert _snapshot(run) == before
+        Seq2SeqModel.from_pretrained(run / "best")  # what it holds stays readable
+    finally:
+        for p in reversed(paths):
+            p.chmod(modes[p])
+
+
+def test_write_failures_are_told_from_other_errors(tmp_path, monkeypatch):
+    """A full disk shows as an OSError, in a writer's message (safetensors), or, where the writer says
+    nothing useful (torch.save's "unexpected pos"), by a test write that fails there too."""
+    import errno
+
+    import agents.checkpoints as ck
+
+    full = OSError(errno.ENOSPC, "No space left on device")
+    assert ck.write_failure(full, tmp_path) is full
+    assert ck.write_failure(OSError(errno.ENOENT, "No such file or directory"), tmp_path) is None
+    said = RuntimeError("Error while serializing: I/O error: No space left on device (os error 28)")
+    assert ck.write_failure(said, tmp_path).errno == errno.ENOSPC
+    opaque = RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 576 vs 534")
+    assert ck.write_failure(opaque, tmp_path) is None  # the folder takes writes: another error
+    assert ck.write_failure(ValueError("a bug"), tmp_path) is None
+    monkeypatch.setattr(ck, "_probe", lambda folder: OSError(errno.ENOSPC, "No space left on device"))
+    assert ck.write_failure(opaque, tmp_path).errno == errno.ENOSPC
+    err = ck.output_error(opaque, tmp_path / "last")
+    assert isinstance(err, ck.OutputError) and str(err) == (
+        f"cannot write {tmp_path / 'last'}: No space left on device; what was written before is left as it was"
+    )

@@ -57,6 +57,17 @@ def test_r2r_examples_are_the_guides_own_input(data_dir):
     assert len(first.features) == 5
     share = 5 / (len(p.path) - 1)
     assert first.target == instruction_prefix(p.instructions[0], share)
+    # r2r_style: r2r keeps them under a style word of their own, which a guide policy can ask for
+    own = r2r_examples(paths[:1], scenes, lookahead=5, style="r2r")
+    assert own[0].source.startswith("r2r [TAR] ") and own[0].target == first.target
+
+
+def test_r2r_style_is_checked(tmp_path, data_dir):
+    from agents.seq2seq.train import TrainConfig, _r2r_parts
+
+    cfg = TrainConfig(role="guide", r2r=["r2r/R2R_val_seen.json"], r2r_style="speaker")
+    with pytest.raises(ScenarioError, match="r2r_style: 'speaker' is not one of human, r2r"):
+        _r2r_parts(cfg, data_dir, {"test": [], "val": []}, {})
 
 
 # ----------------------------------------------------------------------------- the listener

@@ -532,3 +532,19 @@ def test_train_command_starts_from_another_navigator(tmp_path, data_dir, tok):
     before = load_file(str(start / "best" / "model.safetensors"))
     after = load_file(str(tmp_path / "run" / "last" / "model.safetensors"))
     assert before.keys() == after.keys() and any(not torch.equal(before[k], after[k]) for k in before)
+
+
+def test_a_damaged_checkpoint_is_a_one_line_error(tok, tmp_path):
+    """A truncated model.safetensors, and a config.json asking for sizes its weights do not have (which
+    would build a huge model first), are CheckpointErrors naming the file, before any model is built."""
+    ckpt = _model(tok).save_pretrained(tmp_path / "ok", tok)
+    weights = (ckpt / "model.safetensors").read_bytes()
+    (ckpt / "model.safetensors").write_bytes(weights[: len(weights) // 2])
+    with pytest.raises(CheckpointError, match="model.safetensors: not a readable safetensors file"):
+        VisitronNavigator.from_pretrained(ckpt)
+    (ckpt / "model.safetensors").write_bytes(weights)
+    info = json.loads((ckpt / "config.json").read_text())
+    info["config"]["hidden_size"] = 10**6
+    (ckpt / "config.json").write_text(json.dumps(info))
+    with pytest.raises(CheckpointError, match="the weights do not fit config.json"):
+        VisitronNavigator.from_pretrained(ckpt)

@@ -13,6 +13,7 @@ import datetime as _dt
 import json
 import math
 from collections.abc import Mapping, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
@@ -80,9 +81,12 @@ def status(out_dir: str | Path) -> list[dict[str, Any]]:
 
 
 # ----------------------------------------------------------------------------- analysis
-def build_report(out_dir: str | Path, n_resamples: int = N_RESAMPLES, seed: int = 0) -> dict[str, Any]:
-    """Every figure of the report, as plain JSON-ready data."""
-    with ResultStore.read(out_dir) as store:
+def build_report(
+    out_dir: str | Path, n_resamples: int = N_RESAMPLES, seed: int = 0, store: ResultStore | None = None
+) -> dict[str, Any]:
+    """Every figure of the report, as plain JSON-ready data. ``store``: read this open store (left open)
+    instead of ``out_dir``'s (the viewer passes a snapshot of a store that a run may be writing)."""
+    with nullcontext(store) if store is not None else ResultStore.read(out_dir) as store:
         spec = store.spec()
         meta = store.meta()
         metrics = [m for m in store.metric_columns()]

@@ -2,6 +2,7 @@
 tests, the load-time measurement and the screenshots of docs/viewer.md.
 
     python -m gameplay.view.browser SITE [--measure N] [--screenshots DIR] [--episode I]
+                                         [--episode-png FILE [--step S]]
 
 No browser is downloaded: Playwright starts the system's ``chromium`` (``$CHROMIUM``, else
 ``/usr/bin/chromium`` or one on PATH).
@@ -20,7 +21,16 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["find_chromium", "browser_problem", "launch", "page_url", "open_page", "measure", "screenshots"]
+__all__ = [
+    "find_chromium",
+    "browser_problem",
+    "launch",
+    "page_url",
+    "open_page",
+    "measure",
+    "screenshots",
+    "episode_screenshot",
+]
 
 _CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
 
@@ -115,23 +125,36 @@ def measure(site: str | Path, runs: int = 5, episode: int = 0) -> dict[str, Any]
     return out
 
 
+_VIEW = {"viewport": {"width": 1400, "height": 1100}, "device_scale_factor": 1}
+
+
+def _episode_png(browser: Any, site: str | Path, path: Path, episode: int, step: int | None) -> Path:
+    page = open_page(browser, page_url(site, "episode.html", f"e={episode}"), **_VIEW)
+    n = int(page.get_attribute("#slider", "max") or 0)
+    page.evaluate("(s) => VIEW.goto(s)", max(n * 2 // 3, 0) if step is None else min(step, n))
+    page.screenshot(path=str(path), full_page=False)
+    return path
+
+
 def screenshots(site: str | Path, out_dir: str | Path, episode: int = 0) -> list[Path]:
     """PNG screenshots of the index (``viewer-tournament.png``) and of an episode, at a step in the
     middle of it (``viewer-episode.png``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
     with launch() as browser:
-        view = {"viewport": {"width": 1400, "height": 1100}, "device_scale_factor": 1}
-        page = open_page(browser, page_url(site), **view)
-        paths.append(out / "viewer-tournament.png")
-        page.screenshot(path=str(paths[-1]), full_page=False)
-        page = open_page(browser, page_url(site, "episode.html", f"e={episode}"), **view)
-        n = int(page.get_attribute("#slider", "max") or 0)
-        page.evaluate("(s) => VIEW.goto(s)", max(n * 2 // 3, 0))
-        paths.append(out / "viewer-episode.png")
-        page.screenshot(path=str(paths[-1]), full_page=False)
-    return paths
+        page = open_page(browser, page_url(site), **_VIEW)
+        page.screenshot(path=str(out / "viewer-tournament.png"), full_page=False)
+        return [
+            out / "viewer-tournament.png",
+            _episode_png(browser, site, out / "viewer-episode.png", episode, None),
+        ]
+
+
+def episode_screenshot(site: str | Path, path: str | Path, episode: int = 0, step: int | None = None) -> Path:
+    """A PNG screenshot of one episode page at ``step`` (default: two thirds of the way)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with launch() as browser:
+        return _episode_png(browser, site, Path(path), episode, step)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -140,6 +163,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--measure", type=int, default=0, metavar="N", help="time N loads of each page")
     p.add_argument("--screenshots", default=None, metavar="DIR", help="write the two PNG screenshots here")
     p.add_argument("--episode", type=int, default=0, help="the episode shown (its index in the site)")
+    p.add_argument(
+        "--episode-png", default=None, metavar="FILE", help="write only the episode page's screenshot"
+    )
+    p.add_argument(
+        "--step", type=int, default=None, help="the step of --episode-png (default: 2/3 of the way)"
+    )
     args = p.parse_args(argv)
     problem = browser_problem()
     if problem:
@@ -150,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.screenshots:
         for path in screenshots(args.site, args.screenshots, args.episode):
             print(path)
+    if args.episode_png:
+        print(episode_screenshot(args.site, args.episode_png, args.episode, args.step))
     return 0
 
 

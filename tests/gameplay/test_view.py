@@ -12,7 +12,8 @@ from gameplay.cli import main
 from gameplay.record import EpisodeRecord
 from gameplay.tournament import parse_spec, run_tournament
 from gameplay.view import build_site, read_data
-from gameplay.view.build import ASSETS, _lineup_label, house_data
+from gameplay.view.build import ASSETS, TABLE_METRICS, house_data
+from gameplay.view.source import LOCALIZATION_COLUMNS, _lineup_label
 from scenarios.procedural import generate_house
 from scenarios.sets import load_game_set
 
@@ -40,6 +41,31 @@ def tournament_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("tournament")
     run_tournament(parse_spec(SMALL, source="small.yaml"), out, progress=False)
     return out
+
+
+@pytest.fixture(scope="module")
+def blind_dirs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Records folders of blind-guide games: the filter localizer (mostly right) and random (wrong)."""
+    out = {}
+    for loc in ("filter", "random"):
+        out[loc] = tmp_path_factory.mktemp(f"blind-{loc}")
+        args = [
+            "play",
+            "--games",
+            "procedural:3:1",
+            "--guide-blind",
+            "--localizer",
+            loc,
+            "--asking",
+            "every:3",
+        ]
+        assert main([*args, "--episodes", "3", "--out", str(out[loc])]) == 0
+    return out
+
+
+def _records(folder: Path) -> list[EpisodeRecord]:
+    lines = (folder / "records.jsonl").read_text().splitlines()
+    return [EpisodeRecord.from_dict(json.loads(x)) for x in lines if x]
 
 
 def _episodes(site: Path) -> dict[int, tuple[dict, dict]]:
@@ -196,3 +222,126 @@ def test_rebuilding_replaces_the_data_and_keeps_other_files(records_dir: Path, t
     (site / "notes.txt").write_text("mine")
     build_site(records_dir, site)
     assert not (site / "data" / "ep" / "999.js").exists() and (site / "notes.txt").read_text() == "mine"
+
+
+# ----------------------------------------------------------------------------- blind guide (issue #29)
+#: What the site data of a sighted records folder holds (as before the blind guide).
+SIGHTED_EPISODE_KEYS = {
+    "lineup",
+    "traj",
+    "ut",
+    "ask",
+    "look",
+    "lookahead",
+    "exact",
+    "end",
+    "env_seed",
+    "metrics",
+}
+SIGHTED_LINEUP_KEYS = {"name", "navigator", "questioner", "guide", "asking", "games", "episodes", "metrics"}
+
+
+@pytest.mark.parametrize("localizer", ["filter", "random"])
+def test_blind_records_carry_the_guides_beliefs_and_localization_metrics(
+    blind_dirs: dict[str, Path], tmp_path: Path, localizer: str
+) -> None:
+    site = tmp_path / "site"
+    build_site(blind_dirs[localizer], site)
+    recs = _records(blind_dirs[localizer])
+    assert all(r.beliefs for r in recs)  # every game had an answer
+    ix = read_data(site, "index")
+    # the localization metrics join the tables' columns (and the episode page's metrics)
+    assert [tuple(m) for m in ix["metrics"]] == [*TABLE_METRICS, *LOCALIZATION_COLUMNS]
+    assert [m for m, _, _ in LOCALIZATION_COLUMNS] == ["le", "le_last", "loc_acc_0m", "loc_acc_3m", "dtc"]
+    (lineup,) = ix["lineups"]
+    assert lineup["localizer"] == localizer
+    for m in ("le", "loc_acc_0m", "dtc"):
+        assert lineup["metrics"][m]["mean"] == pytest.approx(sum(r.metrics[m] for r in recs) / 3, abs=1e-3)
+    C = {c: k for k, c in enumerate(ix["columns"])}
+    eps = _episodes(site)
+    errors = []
+    for i, rec in enumerate(recs):
+        row, (group, ep) = ix["rows"][i], eps[i]
+        assert (
+            row[C["le"]] == pytest.approx(rec.metrics["le"], abs=1e-3) and row[C["dtc"]] == rec.metrics["dtc"]
+        )
+        assert ep["metrics"]["le_last"] == pytest.approx(rec.metrics["le_last"], abs=1e-4)
+        ids = read_data(site, f"house/{group['house']}")["ids"]
+        answers = [k for k, u in enumerate(rec.transcript) if u.speaker == "guide"]
+        assert len(ep["beliefs"]) == len(rec.beliefs) == len(answers)
+        for b, (pos, believed, actual, err, k), a in zip(rec.beliefs, ep["beliefs"], answers):
+            # at the answer's step, where the guide believed the navigator was, where it was, and LE
+            assert (ids[believed], ids[actual], k) == (b.believed, b.actual, a)
+            assert err == pytest.approx(b.error, abs=1e-3) and ep["ut"][k][0] == b.step == pos
+            assert ids[ep["traj"][pos]] == b.actual
+            # the guide's look-ahead starts where it believed the navigator was
+            assert ep["look"][str(k)][0] == believed
+            errors.append(err)
+    if localizer == "filter":
+        assert sum(e == 0 for e in errors) > len(errors) / 2
+    else:  # wrong beliefs: the drawn look-ahead starts away from the navigator
+        assert sum(e > 0 for e in errors) > len(errors) / 2
+
+
+def test_sighted_site_data_is_as_before(records_dir: Path, tournament_dir: Path, tmp_path: Path) -> None:
+    build_site(records_dir, tmp_path / "site")
+    ix = read_data(tmp_path / "site", "index")
+    assert [tuple(m) for m in ix["metrics"]] == list(TABLE_METRICS)
+    assert ix["columns"] == [
+        "lineup",
+        "scenario",
+        "game",
+        "seed",
+        "group",
+        *[m for m, _, _ in TABLE_METRICS],
+        "end",
+    ]
+    assert set(ix) == {"kind", "title", "source", "notes", "metrics", "lineups", "scenarios", "games", "houses",
+                       "columns", "rows", "plots"}  # fmt: skip
+    assert all(set(x) == SIGHTED_LINEUP_KEYS for x in ix["lineups"])
+    assert all(set(ep) == SIGHTED_EPISODE_KEYS for _, ep in _episodes(tmp_path / "site").values())
+    build_site(tournament_dir, tmp_path / "t")
+    assert [tuple(m) for m in read_data(tmp_path / "t", "index")["metrics"]] == list(TABLE_METRICS)
+    assert all(set(ep) == SIGHTED_EPISODE_KEYS for _, ep in _episodes(tmp_path / "t").values())
+
+
+def test_a_blind_tournament_shows_its_localizers(tmp_path: Path) -> None:
+    spec = SMALL.replace(
+        "  - {name: random, navigator: random}",
+        "  - {name: blind-random, navigator: follower, asking: 'every:4', guide_blind: true, localizer: random}",
+    )
+    run_tournament(parse_spec(spec, source="blind.yaml"), tmp_path / "t", progress=False)
+    build_site(tmp_path / "t", tmp_path / "site")
+    ix = read_data(tmp_path / "site", "index")
+    by = {x["name"]: x for x in ix["lineups"]}
+    assert by["blind-random"]["localizer"] == "random" and "localizer" not in by["follower-every4"]
+    assert (
+        by["blind-random"]["metrics"]["le"]["mean"] > 0
+        and by["follower-every4"]["metrics"]["le"]["mean"] is None
+    )
+    eps = _episodes(tmp_path / "site")
+    C = {c: k for k, c in enumerate(ix["columns"])}
+    for i, row in enumerate(ix["rows"]):
+        blind = ix["lineups"][row[C["lineup"]]]["name"] == "blind-random"
+        assert ("beliefs" in eps[i][1]) == blind and (row[C["le"]] is not None) == blind
+
+
+def test_bad_beliefs_are_one_line_errors(blind_dirs: dict[str, Path], tmp_path: Path, capsys) -> None:
+    base = json.loads((blind_dirs["random"] / "records.jsonl").read_text().splitlines()[0])
+    for n, (beliefs, match) in enumerate(
+        [
+            ([{"step": 0, "believed": "x"}], "line 1: field 'beliefs' must be a list of {step, believed"),
+            ("nowhere", "field 'beliefs' must be"),
+            ([{**base["beliefs"][0], "error": -1}], "field 'beliefs' must be"),
+            (
+                [{**base["beliefs"][0], "believed": "nowhere"}],
+                "field 'beliefs' belief 0: viewpoint nowhere is not in house",
+            ),
+        ]
+    ):
+        folder = tmp_path / f"r{n}"
+        folder.mkdir()
+        (folder / "records.jsonl").write_text(json.dumps({**base, "beliefs": beliefs}) + "\n")
+        assert main(["view", str(folder), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and str(folder / "records.jsonl") in err and match in err, err

@@ -163,3 +163,53 @@ def test_two_lineups_side_by_side_on_the_same_game_and_seed(site, browser, error
         assert page.get_attribute(f"#p{n} circle.agent", "data-vp") == want
     group = read_data(path, f"ep/{read_data(path, 'index')['rows'][i][4]}")
     assert set(group["episodes"]) == {str(i), str(j)}
+
+
+@pytest.fixture(scope="module")
+def blind_site(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[EpisodeRecord]]:
+    """The site of blind-guide records with the random localizer (wrong beliefs), and the records."""
+    from gameplay.cli import main
+
+    out = tmp_path_factory.mktemp("blind")
+    args = ["play", "--games", "procedural:3:1", "--guide-blind", "--localizer", "random"]
+    assert main([*args, "--asking", "every:3", "--episodes", "3", "--out", str(out)]) == 0
+    build_site(out, out / "view")
+    recs = [EpisodeRecord.from_dict(json.loads(x)) for x in (out / "records.jsonl").read_text().splitlines()]
+    return out / "view", recs
+
+
+def test_the_blind_guides_belief_is_drawn_at_each_answer(blind_site, site, browser, errors) -> None:
+    path, recs = blind_site
+    i, rec = next((i, r) for i, r in enumerate(recs) if len(r.beliefs) >= 2)
+    page = open_page(browser, page_url(path, "episode.html", f"e={i}"), errors)
+    assert page.is_visible("#legend-belief")
+    markers = page.locator("#p0 g.belief-marker")
+    assert markers.count() == len(rec.beliefs)
+    first, second = rec.beliefs[0], rec.beliefs[1]
+    for step in (first.step, second.step - 1, second.step, len(rec.trajectory) - 1):
+        page.evaluate("(s) => VIEW.goto(s)", step)
+        shown = [b for b in rec.beliefs if b.step <= step]
+        visible = page.locator("#p0 g.belief-marker:visible")
+        # a marker at each believed viewpoint so far, with a line to where the navigator was then
+        assert visible.evaluate_all("ms => ms.map(m => m.dataset.vp)") == [b.believed for b in shown]
+        assert visible.evaluate_all("ms => ms.map(m => m.dataset.actual)") == [b.actual for b in shown]
+        assert page.locator("#p0 path.belief-line:visible").count() >= sum(
+            b.believed != b.actual for b in shown
+        )
+        # the current answer's belief stands out, at the believed viewpoint's dot
+        cur = page.locator("#p0 g.belief-marker.current")
+        assert cur.count() == 1 and cur.get_attribute("data-vp") == shown[-1].believed
+        dot = page.locator(f"#p0 circle.vp[data-vp='{shown[-1].believed}']")
+        xy = (dot.get_attribute("cx"), dot.get_attribute("cy"))
+        assert cur.get_attribute("transform") == f"translate({xy[0]} {xy[1]})"
+    # the dialog gives LE at each answer, and the metrics the localization metrics
+    les = page.locator("#p0 li.utt.guide .belief").all_inner_texts()
+    assert len(les) == len(rec.beliefs) and all(f"LE {b.error:.2f} m" in t for t, b in zip(les, rec.beliefs))
+    le = page.inner_text("#p0 table.metrics tr[data-metric='LE (m)'] td")
+    assert float(le) == pytest.approx(rec.metrics["le"], abs=2e-3)
+    assert page.inner_text("#p0 table.metrics tr[data-metric='DTC'] td") == str(int(rec.metrics["dtc"]))
+    # a sighted episode has none of it
+    spath, rows = site
+    page = open_page(browser, page_url(spath, "episode.html", f"e={_with_questions(rows)}"), errors)
+    assert page.locator("g.belief-marker, path.belief-line, li.utt .belief").count() == 0
+    assert not page.is_visible("#legend-belief")

@@ -50,13 +50,20 @@
     return Number(v).toFixed(d === undefined ? 2 : d);
   }
   function fmtCount(m, v) {
-    // questions and steps of one episode are counts
-    return (m === "questions" || m === "steps") && Number.isInteger(v) ? String(v) : fmt(v);
+    // questions, steps and exchanges (DTC) of one episode are counts
+    return (m === "questions" || m === "steps" || m === "dtc") && Number.isInteger(v) ? String(v) : fmt(v);
   }
   function ci(iv, td) {
     if (!iv || iv.mean === null || iv.mean === undefined) return (td.textContent = "—");
     el("b", {}, td, fmt(iv.mean));
     if (iv.lo !== null && iv.lo !== undefined) el("span", { class: "ci" }, td, " [" + fmt(iv.lo) + ", " + fmt(iv.hi) + "]");
+  }
+  function blindLabel(lineup) {
+    // a blind guide's localizer (docs/localization.md); nothing for a sighted lineup
+    return lineup.localizer ? " (blind guide: " + lineup.localizer + ")" : "";
+  }
+  function roomOf(house, vp) {
+    return house.room[vp] >= 0 ? house.rooms[house.room[vp]].name : "unlabelled area";
   }
   function hashParams() {
     const out = {};
@@ -190,11 +197,14 @@
         value: (x) => x.l.episodes,
         cell: (x, td) => {
           td.classList.add("links");
+          // a tournament still being played (or stopped): how many of its planned episodes are here
+          if (x.l.planned !== undefined && x.l.planned !== x.l.episodes)
+            el("span", { class: "played", title: "episodes played of those planned" }, td, x.l.episodes + " / " + x.l.planned);
           if (x.k in best) el("a", { href: VIEW.episodeHref(best[x.k]), class: "best", "data-lineup": x.l.name, title: "its episode with the highest GP" }, td, "best");
           if (x.k in worst) el("a", { href: VIEW.episodeHref(worst[x.k]), class: "worst", "data-lineup": x.l.name, title: "its episode with the lowest GP" }, td, "worst");
         },
       },
-      { title: "navigator · questioner · guide", value: (x) => [x.l.navigator, x.l.questioner, x.l.guide].filter(Boolean).join(" · ") },
+      { title: "navigator · questioner · guide", value: (x) => [x.l.navigator, x.l.questioner, x.l.guide].filter(Boolean).join(" · ") + blindLabel(x.l) },
       { title: "asking", value: (x) => x.l.asking || (x.l.mode === "regular" ? "regular" : "—") },
       { title: "games", num: true, value: (x) => x.l.games },
     ];
@@ -376,6 +386,7 @@
       svg("path", { class: "traj-all", d: segmentsPath(house, ep.traj, f) }, gf);
       svg("path", { class: "traj-done" }, gf);
       svg("path", { class: "look" }, gf);
+      if (ep.beliefs) svg("g", { class: "beliefs" }, gf);
       svg("g", { class: "asks" }, gf);
     });
     this.floorGroups = floors;
@@ -390,11 +401,19 @@
       svg("title", {}, m).textContent = "question at step " + p + (u ? ": " + u[2] : "");
       m.addEventListener("click", () => VIEW.goto(p));
     });
+    this.beliefs = drawBeliefs(ep, house, floors, (k, p) => {
+      self.selected = k >= 0 ? k : null;
+      VIEW.goto(p, true);
+    });
+    const located = {};
+    (ep.beliefs || []).forEach((b) => b[4] >= 0 && (located[b[4]] = b));
     this.agent = svg("circle", { class: "agent", r: 0.42 });
     this.items = ep.ut.map((u, k) => {
       const li = el("li", { class: "utt " + u[1], "data-pos": String(u[3]), "data-step": String(u[0]), "data-k": String(k) }, list);
       el("span", { class: "who" }, li, (u[1] === "guide" ? "Guide" : "Questioner") + " · step " + u[0]);
       el("span", { class: "text" }, li, u[2]);
+      const b = located[k];
+      if (b) el("span", { class: "belief", "data-le": String(b[3]) }, li, "located the navigator at " + house.ids[b[1]] + " (" + roomOf(house, b[1]) + ") · LE " + fmt(b[3]) + " m" + (b[3] === 0 ? ", exact" : ""));
       li.addEventListener("click", () => {
         self.selected = u[1] === "guide" ? k : null;
         VIEW.goto(u[3], true);
@@ -405,7 +424,7 @@
     this.selected = null;
     const rows = [
       ["lineup", lineup.name],
-      ["navigator / questioner / guide", [lineup.navigator, lineup.questioner, lineup.guide].filter(Boolean).join(" / ") || "—"],
+      ["navigator / questioner / guide", ([lineup.navigator, lineup.questioner, lineup.guide].filter(Boolean).join(" / ") || "—") + blindLabel(lineup)],
       ["asking", lineup.asking || lineup.mode || "—"],
       ["game", game[0] + " (" + ix.houses[game[1]] + ")"],
       ["scenario set", group.scenario],
@@ -420,6 +439,29 @@
       const tr = el("tr", { "data-metric": k }, mt);
       el("th", {}, tr, k);
       el("td", {}, tr, String(v));
+    });
+  }
+
+  /* A blind guide's belief at each answer: a diamond at the viewpoint it believed the navigator was at
+   * and a line from there to where the navigator was (on each floor either end is on). Returns
+   * [{p, k, parts}]: the answer's position and transcript index, and its SVG elements. */
+  function drawBeliefs(ep, house, floors, onClick) {
+    return (ep.beliefs || []).map(([p, bv, av, err, k], n) => {
+      const parts = [];
+      const B = house.vp[bv];
+      const attrs = { "data-belief": String(n), "data-pos": String(p), "data-k": String(k) };
+      floors.forEach((gf, f) => {
+        const d = segmentsPath(house, [bv, av], f);
+        if (d) parts.push(svg("path", Object.assign({ class: "belief-line", d: d }, attrs), gf.querySelector(".beliefs")));
+      });
+      const m = svg("g", Object.assign({ class: "belief-marker", "data-vp": house.ids[bv], "data-actual": house.ids[av], "data-le": String(err), transform: "translate(" + B[0] + " " + B[1] + ")" }, attrs), floors[B[2]].querySelector(".beliefs"));
+      svg("polygon", { points: "0,-0.62 0.62,0 0,0.62 -0.62,0" }, m);
+      svg("title", {}, m).textContent =
+        "step " + p + ": the guide located the navigator at " + house.ids[bv] + " (" + roomOf(house, bv) + "); it was at " +
+        house.ids[av] + " (" + roomOf(house, av) + "), LE " + fmt(err) + " m";
+      m.addEventListener("click", () => onClick(k, p));
+      parts.push(m);
+      return { p: p, k: k, parts: parts };
     });
   }
 
@@ -460,14 +502,21 @@
     this.items.forEach((li, k) => li.classList.toggle("selected", k === this.selected));
     const look = this.selected !== null ? ep.look[String(this.selected)] || [] : [];
     this.floorGroups.forEach((g, f) => g.querySelector(".look").setAttribute("d", segmentsPath(house, look, f)));
+    // the guide's beliefs at the answers given so far; the selected answer's stands out
+    this.beliefs.forEach((b) => {
+      const shown = b.p <= p;
+      b.parts.forEach((e) => {
+        e.style.display = shown ? "" : "none";
+        e.classList.toggle("current", shown && b.k >= 0 && b.k === this.selected);
+      });
+    });
     const cur = this.items.find((li) => li.classList.contains("current"));
     if (cur) {
       const box = cur.parentElement;
       const top = cur.offsetTop - box.offsetTop;
       if (top < box.scrollTop || top + cur.offsetHeight > box.scrollTop + box.clientHeight) box.scrollTop = Math.max(0, top - 8);
     }
-    const room = house.room[vp] >= 0 ? house.rooms[house.room[vp]].name : "unlabelled area";
-    this.where = house.ids[vp] + " (" + room + ")";
+    this.where = house.ids[vp] + " (" + roomOf(house, vp) + ")";
   };
 
   VIEW.episodePage = function () {
@@ -546,6 +595,7 @@
             el("option", { value: k }, compare, ix.lineups[group.episodes[k].lineup].name);
           });
           compare.value = ids.length > 1 ? String(ids[1]) : "";
+          document.getElementById("legend-belief").hidden = !panels.some((p) => p.ep.beliefs);
           document.getElementById("compare-box").hidden = Object.keys(group.episodes).length < 2;
           slider.max = String(Math.max.apply(null, panels.map((p) => p.length)) - 1);
           setStep(0);

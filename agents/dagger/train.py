@@ -84,6 +84,8 @@ class DaggerConfig(VisitronConfig):
 adapts the navigator to that guide)"
     schedules: str = "every:1; every:2; every:3; every:4=2; every:5; every:6; every:7; every:8; random:0.15; random:0.3; never=1.5"
     "asking-schedule mix (general game-play; every:K asks as regular mode does)"
+    blind_share: float = 0.0
+    "share of each round's training games played with the blind guide (guide_blind: the `filter` localizer finds the navigator from the questioner's description first; docs/localization.md)"
     lookahead: int = 5
     "steps of the shortest path the guide describes"
     game_max_steps: int = 40
@@ -235,6 +237,8 @@ def _check(cfg: DaggerConfig) -> None:
             raise ScenarioError(f"config: {name} must be >= 1, not {getattr(cfg, name)}")
     if not 0.0 <= cfg.real_share <= 1.0 or not 0.0 <= cfg.beta_start <= 1.0:
         raise ScenarioError("config: real_share and beta_start must be in [0, 1]")
+    if not 0.0 <= cfg.blind_share <= 1.0:
+        raise ScenarioError(f"config: blind_share must be in [0, 1], not {cfg.blind_share}")
 
 
 def _open_run(cfg: DaggerConfig, out: Path) -> bool:
@@ -333,20 +337,27 @@ def _validator(cfg: DaggerConfig, games: Games, model: VisitronNavigator, tok: A
 
 
 def _collect(runners: list[Any], games: Games, dagger: DaggerNavigator, cfg: DaggerConfig, rnd: int) -> list:
-    """Play one round of games (split over the kinds of house by share); the labelled trajectories."""
+    """Play one round of games (split over the kinds of house by share, and ``blind_share`` of each
+    kind's games with the blind guide: ``runners`` holds a sighted runner per kind, then a blind one per
+    kind when ``blind_share`` > 0); the labelled trajectories."""
     rng = np.random.default_rng([cfg.seed, rnd, 17])
     p = np.asarray(games.shares, dtype=np.float64)
-    kinds = rng.choice(len(runners), size=cfg.episodes_per_round, p=p / p.sum())
+    kinds = rng.choice(len(games.train), size=cfg.episodes_per_round, p=p / p.sum())
     dagger.beta = beta_at(rnd, cfg)
     trajs = []
-    for k, (runner, gs) in enumerate(zip(runners, games.train)):
+    blind = np.random.default_rng([cfg.seed, rnd, 23])  # its own stream: blind_share 0 draws as before
+    for k, gs in enumerate(games.train):
         n = int((kinds == k).sum())
         if n == 0:
             continue
         picks = rng.integers(len(gs.games), size=n)
         seeds = rng.integers(2**31 - 1, size=n)
-        runner.run([(int(g), int(s)) for g, s in zip(picks, seeds)])
-        trajs += dagger.take()
+        episodes = [(int(g), int(s)) for g, s in zip(picks, seeds)]
+        is_blind = blind.random(n) < cfg.blind_share if cfg.blind_share > 0 else np.zeros(n, dtype=bool)
+        for runner, part in ((runners[k], ~is_blind), (runners[k - len(games.train)], is_blind)):
+            if part.any():
+                runner.run([e for e, b in zip(episodes, part) if b])
+                trajs += dagger.take()
     return trajs
 
 
@@ -492,6 +503,11 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     dagger, lineup = _policies(cfg, run.model, run.tok)
     rules = {"mode": "general", "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
     runners = [_runner(gs, lineup, cfg.batch_envs, **rules) for gs in games.train]
+    if cfg.blind_share > 0:  # the same partners, the guide behind the scripted localizer
+        from agents.scripted.localizer import BlindGuide, FilterLocalizer
+
+        blind = dict(lineup, guide=BlindGuide(FilterLocalizer(), lineup["guide"]))
+        runners += [_runner(gs, blind, cfg.batch_envs, guide_blind=True, **rules) for gs in games.train]
     validate = _validator(cfg, games, run.model, run.tok)
     if "follower_gp" not in run.trainer:
         run.trainer["follower_gp"] = follower_val_gp(cfg, games)

@@ -331,3 +331,41 @@ def test_init_navigator_of_the_wrong_kind_is_refused(tmp_path, capsys):
         ]
     )
     assert rc == 2 and "empty" in capsys.readouterr().err
+
+
+def test_blind_share_plays_that_share_of_the_games_with_the_blind_guide(tmp_path):
+    """``blind_share``: the guide must first locate the navigator (the template questioner then says
+    where it is: "I'm in room ..."), in about that share of the training games; 0 plays none."""
+    import pickle
+
+    from gameplay.cli import main
+
+    cfg = _small_config(tmp_path / "c.yaml", rounds=2)
+    seen = {}
+    for share in (0.0, 0.5, 1.0):
+        out = tmp_path / f"b{share}"
+        assert (
+            main(
+                ["train", "dagger", "--config", str(cfg), "--out", str(out), "--set", f"blind_share={share}"]
+            )
+            == 0
+        )
+        pieces = pickle.loads((out / "last" / dagger.REPLAY_FILE).read_bytes())
+        asked = [p.segment.dialog for p in pieces if p.segment.dialog]
+        seen[share] = np.mean(["Q: I'm in " in d for d in asked])
+    assert seen[0.0] == 0.0 and seen[1.0] == 1.0 and 0.0 < seen[0.5] < 1.0
+    assert (
+        main(
+            [
+                "train",
+                "dagger",
+                "--config",
+                str(cfg),
+                "--out",
+                str(tmp_path / "bad"),
+                "--set",
+                "blind_share=2",
+            ]
+        )
+        == 2
+    )

@@ -13,7 +13,7 @@ prefix with an argument (``visitron:CHECKPOINT``, ``visitron:DIR1+DIR2`` (an ens
 (:func:`split_budget`; ``agents.asking.policies.BudgetAsk`` counts them per slot).
 
 A blind guide (the ``guide_blind`` rule) is a guide composed with a *localizer* (``filter``, ``random``,
-``oracle``): ``make_lineup(..., localizer="filter")`` wraps the guide in
+``oracle``, ``learned:DIR``): ``make_lineup(..., localizer="filter")`` wraps the guide in
 ``agents.scripted.localizer.BlindGuide``, which asks the localizer where the navigator is and the guide
 to answer from there; ``localizer="none"`` leaves a guide that plays both steps itself.
 """
@@ -133,6 +133,7 @@ REGISTRY: dict[str, dict[str, str]] = {
         "filter": "agents.scripted.localizer:FilterLocalizer",
         "random": "agents.scripted.localizer:RandomLocalizer",
         "oracle": "agents.scripted.localizer:OracleLocalizer",
+        "learned": "agents.localizer.policy:LearnedLocalizer",
     },
 }
 #: The localizer name of a blind guide that locates the navigator itself (no :class:`BlindGuide` wrapper).

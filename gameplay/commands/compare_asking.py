@@ -442,7 +442,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the guide locates the navigator first (docs/localization.md)",
     )
     p.add_argument(
-        "--localizer", default=None, help="with --guide-blind: filter (default), random, oracle, none"
+        "--localizer",
+        default=None,
+        help="with --guide-blind: filter (default), random, oracle, learned:DIR, none",
     )
     p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
     p.add_argument("--threads", type=int, default=None, help=THREADS_HELP)

@@ -24,6 +24,7 @@ TRAINERS = {
     "questioner": "agents.seq2seq.train:main_questioner",
     "finetune": "agents.finetune.train:main",
     "dagger": "agents.dagger.train:main",
+    "localizer": "agents.localizer.train:main",
 }
 #: Old names of trainers, still accepted for a release (each trainer has one name: its package, CLI
 #: subcommand, config files and docs page).

@@ -19,7 +19,7 @@ Top-level keys: ``lineups``, ``scenarios``, ``seeds``, the rules (:data:`RULE_DE
 ``description`` and ``data`` (the data directory for real houses, relative to the current directory;
 ``--data`` overrides it). Lineup keys: ``name``, ``navigator``, ``questioner`` and ``guide`` (default
 ``template``), ``asking`` (general mode), ``localizer`` (with ``guide_blind: true``: ``filter``, the
-default, ``random``, ``oracle``, ``module:Class`` or ``none``; docs/localization.md), ``options`` (role
+default, ``random``, ``oracle``, ``learned:DIR``, ``module:Class`` or ``none``; docs/localization.md), ``options`` (role
 -> keyword options), ``trained_with``, and any rule. A lineup may also be just a navigator name.
 
 Every lineup plays the same (game, seed) episodes, so results are paired; the environment seed of an

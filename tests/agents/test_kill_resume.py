@@ -192,6 +192,29 @@ TRAINERS: dict[str, Trainer] = {
         ("guide",),
         dict(steps=12),
     ),
+    "localizer": Trainer(
+        dict(
+            procedural_games="procedural:2:1",
+            real_houses=False,
+            val_games="procedural:1:91",
+            val_ask_every=[4],
+            rounds=4,
+            episodes_per_round=4,
+            batch_envs=4,
+            updates_per_round=2,
+            batch_size=8,
+            val_every=2,
+            dim=8,
+            hidden=8,
+            tag_buckets=64,
+            threads=1,
+            time_limit_min=0,
+        ),
+        "localizer",
+        ("best", "last"),
+        (),
+        dict(rounds=12),
+    ),
     "finetune": Trainer(
         dict(
             train_games="procedural:1:7",
@@ -427,6 +450,10 @@ def assert_loads(kind: str, out: Path) -> None:
         from agents.asking.head import load_asker
 
         load_asker(out)
+    elif TRAINERS[kind].checkpoint == "localizer":
+        from agents.localizer.model import LocalizerModel
+
+        LocalizerModel.from_pretrained(ckpt)
     else:
         from agents.text import load_tokenizer
         from agents.visitron.model import VisitronConfig, build_model

@@ -67,6 +67,7 @@ TRAINERS = {
     "guide-listener": ("agents.seq2seq.listener_train", "fit", "guide-listener-tiny.yaml", []),
     "finetune": ("agents.finetune.train", "train", "finetune-tiny.yaml", ["--navigator", "nav"]),
     "dagger": ("agents.dagger.train", "train", "dagger-tiny.yaml", ["--set", "real_houses=false"]),
+    "localizer": ("agents.localizer.train", "fit", "localizer-tiny.yaml", ["--set", "real_houses=false"]),
 }
 
 

@@ -57,6 +57,7 @@ CONFIGS = {
     "finetune-ppo-tiny.yaml": "agents.finetune.train:GameplayTrainConfig",
     "dagger-tiny.yaml": "agents.dagger.train:DaggerConfig",
     "dagger-procedural.yaml": "agents.dagger.train:DaggerConfig",
+    "localizer-tiny.yaml": "agents.localizer.train:LocalizerTrainConfig",
 }
 
 

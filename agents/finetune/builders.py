@@ -17,7 +17,7 @@ from agents.finetune.partners import LearnablePartner
 from agents.finetune.rollout import GameplayHeads, RewardTerms
 from scenarios.errors import ScenarioError
 
-__all__ = ["HEADS_FILE", "reward_terms", "make_partners", "load_heads", "read_heads"]
+__all__ = ["HEADS_FILE", "reward_terms", "make_partners", "blind_partners", "load_heads", "read_heads"]
 
 HEADS_FILE = "gameplay_heads.safetensors"
 
@@ -45,6 +45,7 @@ def _make_games(spec: str, data_dir: Path | None, cfg: GameplayTrainConfig) -> t
         ask_every=cfg.ask_every,
         max_steps=cfg.max_steps,
         max_degree=max(1, games.max_degree),
+        guide_blind=bool(cfg.guide_blind),
         **reward_terms(cfg).rules(),
     )
     return games, SemanticFeatures(games.scenes), rules
@@ -55,6 +56,15 @@ def make_partners(guide: str, questioner: str) -> dict[str, Any]:
     from gameplay.policy import resolve
 
     return {"guide": resolve("guide", guide), "questioner": resolve("questioner", questioner)}
+
+
+def blind_partners(cfg: GameplayTrainConfig, partners: dict[str, Any]) -> dict[str, Any]:
+    """With ``guide_blind``, the guide behind the scripted filter localizer (in place); else as given."""
+    if cfg.guide_blind:
+        from agents.scripted.localizer import BlindGuide, FilterLocalizer
+
+        partners["guide"] = BlindGuide(FilterLocalizer(), partners["guide"])
+    return partners
 
 
 def _learners(

@@ -28,7 +28,14 @@ from typing import Any
 
 import torch
 
-from agents.finetune.builders import _learners, _make_games, load_heads, make_partners, reward_terms
+from agents.finetune.builders import (
+    _learners,
+    _make_games,
+    blind_partners,
+    load_heads,
+    make_partners,
+    reward_terms,
+)
 from agents.finetune.config import GameplayTrainConfig
 from agents.finetune.partners import LearnablePartner
 from agents.finetune.rollout import GameplayHeads, Played, RewardTerms, play_batch
@@ -131,6 +138,7 @@ def build_player(spec: WorkerSpec) -> Player:
     partners = make_partners(spec.guide, spec.questioner)
     names = {"guide": spec.guide, "questioner": spec.questioner}
     learners = _learners(cfg, partners, names, torch.Generator())  # they sample with per-episode rngs
+    blind_partners(cfg, partners)
     train_set = _make_games(cfg.train_games, spec.data_dir, cfg)
     return Player(
         model, tok, heads, partners, learners, train_set, cfg.learn_asking, spec.keep, reward_terms(cfg)

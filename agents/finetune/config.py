@@ -66,6 +66,8 @@ logit exploring when the question cost is close to what a question is worth"
     "ppo: clip range epsilon of the probability ratio"
     gae_lambda: float = 0.95
     "ppo: lambda of the GAE advantages (1 = discounted returns minus the value)"
+    guide_blind: bool = False
+    "play every training and evaluation game with the blind guide (guide_blind: the guide behind the scripted filter localizer, the template questioner describing; docs/localization.md); not with train_guide"
     train_guide: bool = False
     "fine-tune the seq2seq guide too (REINFORCE on its sampled utterances, the same reward)"
     train_questioner: bool = False

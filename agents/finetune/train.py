@@ -98,6 +98,7 @@ from agents.finetune.builders import (
     _learners,
     _make_games,
     _not_learnable,
+    blind_partners,
     load_heads,
     make_partners,
     read_heads,
@@ -155,6 +156,8 @@ def _check(cfg: GameplayTrainConfig, partners: dict[str, str]) -> None:
     for role, name in partners.items():
         if getattr(cfg, f"train_{role}") and not str(name).startswith("seq2seq:"):
             raise _not_learnable(role, name)
+    if cfg.guide_blind and cfg.train_guide:
+        raise ScenarioError("guide_blind: a co-trained guide cannot play blind yet; set train_guide: false")
     if cfg.algorithm not in ALGORITHMS:
         raise ScenarioError(f"algorithm must be one of {', '.join(ALGORITHMS)}, not {cfg.algorithm!r}")
     if cfg.mode not in ("regular", "general"):
@@ -309,6 +312,7 @@ def _open_run(
         guide, questioner
     )  # after the heads: a seq2seq model's init draws from torch's RNG
     learners = _learners(cfg, partners, names, rng)
+    blind_partners(cfg, partners)
     partner_params = [q for p in learners.values() for q in p.model.parameters()]
     partner_opt = torch.optim.AdamW(partner_params, lr=cfg.partner_lr, weight_decay=0.0) if learners else None
     origin = {**names, "source": str(navigator)}

@@ -306,3 +306,37 @@ def test_fresh_heads_are_drawn_from_the_run_seed(navigator):
     assert torch.equal(value_weights(0), value_weights(2)) and not torch.equal(
         value_weights(0), value_weights(1)
     )
+
+
+def test_guide_blind_plays_every_game_with_the_blind_guide(navigator, tmp_path):
+    """``guide_blind``: the training and evaluation games are blind (the guide locates the navigator
+    first: beliefs in the records; the template questioner says where it is); with train_guide it is
+    refused in one line."""
+    from agents.finetune.rollout import play_batch
+    from agents.finetune.train import _make_games, blind_partners, make_partners
+    from agents.text import load_tokenizer
+    from agents.visitron.model import VisitronNavigator
+
+    cfg = _cfg(guide_blind=True, max_steps=10)
+    games = _make_games("procedural:2:7", None, cfg)
+    assert games[2].guide_blind
+    model, tok = VisitronNavigator.from_pretrained(navigator), load_tokenizer(str(navigator))
+    partners = blind_partners(cfg, make_partners("template", "template"))
+    slots = play_batch(model, tok, None, partners, *games, [(0, 0), (1, 1)], None)
+    recs = [s.env.record() for s in slots]
+    assert all(r.metrics["dtc"] >= 1 and "le" in r.metrics for r in recs)
+    assert any("I'm in " in u.text for r in recs for u in r.transcript if u.speaker == "questioner")
+    out = tmp_path / "blind"
+    train(
+        _cfg(guide_blind=True, iters=1, max_steps=10), navigator, "template", "template", out, progress=False
+    )
+    assert (out / "best").is_dir()
+    with pytest.raises(ScenarioError, match="guide_blind: a co-trained guide cannot play blind"):
+        train(
+            _cfg(guide_blind=True, train_guide=True),
+            navigator,
+            "seq2seq:x",
+            "template",
+            tmp_path / "b2",
+            progress=False,
+        )

@@ -176,6 +176,26 @@ def changed_fields(saved: dict[str, Any], cfg: Any, ignore: typing.Iterable[str]
     return sorted(k for k in set(old) | set(now) if k not in skip and old.get(k) != now.get(k))
 
 
+def open_run(out: Path, cfg: Any, resumable: typing.Iterable[str] = ()) -> bool:
+    """Create ``out`` and write its ``train_config.json`` (whole); True when ``OUT/last`` resumes. A
+    resumed run's saved config must be ``cfg`` but for the ``resumable`` fields, else a one-line error."""
+    import json
+
+    from agents.checkpoints import write_file
+
+    out.mkdir(parents=True, exist_ok=True)
+    saved = out / "train_config.json"
+    resume = (out / "last" / "trainer_state.pt").is_file()
+    if resume and saved.is_file():
+        diff = changed_fields(json.loads(saved.read_text()), cfg, resumable)
+        if diff:
+            raise ScenarioError(
+                f"{out} holds a run with a different config ({', '.join(diff)} differ); use another --out"
+            )
+    write_file(saved, json.dumps(config_to_dict(cfg), indent=2) + "\n")
+    return resume
+
+
 #: Learning-rate schedules of the training configs (``lr_schedule``).
 LR_SCHEDULES = ("constant", "cosine")
 

@@ -41,7 +41,7 @@ import numpy as np
 import torch
 
 from agents.checkpoints import append_line, trim_jsonl, write_file, writing_folder
-from agents.config import changed_fields, claim_out, config_to_dict, describe_config, load_config
+from agents.config import claim_out, config_to_dict, describe_config, load_config, open_run
 from agents.dagger.batch import piece_batch
 from agents.dagger.collect import DaggerNavigator, Replay
 from agents.dagger.houses import HouseSplit, cvdn_spec, house_split
@@ -241,22 +241,6 @@ def _check(cfg: DaggerConfig) -> None:
         raise ScenarioError(f"config: blind_share must be in [0, 1], not {cfg.blind_share}")
 
 
-def _open_run(cfg: DaggerConfig, out: Path) -> bool:
-    """Create ``out`` (or check that it holds this config's run); True when resuming."""
-    _check(cfg)
-    out.mkdir(parents=True, exist_ok=True)
-    saved = out / "train_config.json"
-    resume = (out / "last" / "trainer_state.pt").is_file()
-    if resume and saved.is_file():
-        diff = changed_fields(json.loads(saved.read_text()), cfg, _RESUMABLE)
-        if diff:
-            raise ScenarioError(
-                f"{out} holds a run with a different config ({', '.join(diff)} differ); use another --out"
-            )
-    write_file(saved, json.dumps(config_to_dict(cfg), indent=2) + "\n")
-    return resume
-
-
 def _build_model(cfg: DaggerConfig, out: Path, resume: bool) -> tuple[VisitronNavigator, Any, dict]:
     """(model, tokenizer, trainer state): resumed from ``OUT/last``, started from ``init_navigator``,
     or built from the config."""
@@ -336,10 +320,12 @@ def _validator(cfg: DaggerConfig, games: Games, model: VisitronNavigator, tok: A
     return validate
 
 
-def _collect(runners: list[Any], games: Games, dagger: DaggerNavigator, cfg: DaggerConfig, rnd: int) -> list:
+def _collect(
+    runners: list[tuple[Any, Any]], games: Games, dagger: DaggerNavigator, cfg: DaggerConfig, rnd: int
+) -> list:
     """Play one round of games (split over the kinds of house by share, and ``blind_share`` of each
-    kind's games with the blind guide: ``runners`` holds a sighted runner per kind, then a blind one per
-    kind when ``blind_share`` > 0); the labelled trajectories."""
+    kind's games with the blind guide: ``runners`` holds a (sighted, blind) pair per kind, the blind
+    one None when ``blind_share`` is 0); the labelled trajectories."""
     rng = np.random.default_rng([cfg.seed, rnd, 17])
     p = np.asarray(games.shares, dtype=np.float64)
     kinds = rng.choice(len(games.train), size=cfg.episodes_per_round, p=p / p.sum())
@@ -354,7 +340,7 @@ def _collect(runners: list[Any], games: Games, dagger: DaggerNavigator, cfg: Dag
         seeds = rng.integers(2**31 - 1, size=n)
         episodes = [(int(g), int(s)) for g, s in zip(picks, seeds)]
         is_blind = blind.random(n) < cfg.blind_share if cfg.blind_share > 0 else np.zeros(n, dtype=bool)
-        for runner, part in ((runners[k], ~is_blind), (runners[k - len(games.train)], is_blind)):
+        for runner, part in zip(runners[k], (~is_blind, is_blind)):
             if part.any():
                 runner.run([e for e, b in zip(episodes, part) if b])
                 trajs += dagger.take()
@@ -480,7 +466,8 @@ def _start(cfg: DaggerConfig, out: Path) -> _Run:
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
     t_start = time.time()
-    resume = _open_run(cfg, out)
+    _check(cfg)
+    resume = open_run(out, cfg, _RESUMABLE)
     model, tok, trainer = _build_model(cfg, out, resume)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resume:
@@ -502,12 +489,18 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     games = _load_games(cfg, data_dir)
     dagger, lineup = _policies(cfg, run.model, run.tok)
     rules = {"mode": "general", "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
-    runners = [_runner(gs, lineup, cfg.batch_envs, **rules) for gs in games.train]
+    blind = None
     if cfg.blind_share > 0:  # the same partners, the guide behind the scripted localizer
         from agents.scripted.localizer import BlindGuide, FilterLocalizer
 
         blind = dict(lineup, guide=BlindGuide(FilterLocalizer(), lineup["guide"]))
-        runners += [_runner(gs, blind, cfg.batch_envs, guide_blind=True, **rules) for gs in games.train]
+    runners = [
+        (
+            _runner(gs, lineup, cfg.batch_envs, **rules),
+            _runner(gs, blind, cfg.batch_envs, guide_blind=True, **rules) if blind else None,
+        )
+        for gs in games.train
+    ]
     validate = _validator(cfg, games, run.model, run.tok)
     if "follower_gp" not in run.trainer:
         run.trainer["follower_gp"] = follower_val_gp(cfg, games)

@@ -41,7 +41,7 @@ import numpy as np
 import torch
 
 from agents.checkpoints import append_line, trim_jsonl, write_file, writing_folder
-from agents.config import changed_fields, config_to_dict, run_trainer
+from agents.config import config_to_dict, open_run, run_trainer
 from agents.dagger.houses import cvdn_spec, house_split
 from agents.localizer.features import Step, collate, house_arrays
 from agents.localizer.model import LocalizerConfig, LocalizerModel
@@ -276,22 +276,6 @@ def _check(cfg: LocalizerTrainConfig) -> None:
             raise ScenarioError(f"config: {name} must be in [0, 1], not {getattr(cfg, name)}")
 
 
-def _open_run(cfg: LocalizerTrainConfig, out: Path) -> bool:
-    """Create ``out`` (or check that it holds this config's run); True when resuming."""
-    _check(cfg)
-    out.mkdir(parents=True, exist_ok=True)
-    saved = out / "train_config.json"
-    resume = (out / "last" / "trainer_state.pt").is_file()
-    if resume and saved.is_file():
-        diff = changed_fields(json.loads(saved.read_text()), cfg, _RESUMABLE)
-        if diff:
-            raise ScenarioError(
-                f"{out} holds a run with a different config ({', '.join(diff)} differ); use another --out"
-            )
-    write_file(saved, json.dumps(config_to_dict(cfg), indent=2) + "\n")
-    return resume
-
-
 @dataclass
 class _Run:
     """What a run carries between its steps: model, optimizer, trainer state, replay, clock."""
@@ -374,7 +358,8 @@ def _start(cfg: LocalizerTrainConfig, out: Path) -> _Run:
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
     t_start = time.time()
-    resume = _open_run(cfg, out)
+    _check(cfg)
+    resume = open_run(out, cfg, _RESUMABLE)
     torch.manual_seed(cfg.seed)
     trainer: dict[str, Any] = {"round": 0, "best_le": math.inf, "history": [], "losses": []}
     if resume:

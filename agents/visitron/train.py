@@ -33,13 +33,13 @@ import torch.nn.functional as F
 
 from agents.checkpoints import trim_jsonl, writing_folder
 from agents.config import (
-    changed_fields,
     check_lr_schedule,
     claim_out,
     config_to_dict,
     describe_config,
     load_config,
     lr_at,
+    open_run,
 )
 from agents.precision import RateWatch, autocast, log_precision, parse_bf16
 from agents.rng import rng_state, set_rng_state
@@ -334,21 +334,6 @@ def _check(cfg: NavigatorTrainConfig) -> None:
         raise ScenarioError(f"feedback must be teacher, sample or argmax, not {cfg.feedback!r}")
 
 
-def _open_run(cfg: NavigatorTrainConfig, out: Path) -> bool:
-    """Write ``OUT/train_config.json``; True when ``OUT/last`` resumes (with a compatible config)."""
-    out.mkdir(parents=True, exist_ok=True)
-    saved_cfg = out / "train_config.json"
-    resume = (out / "last" / "trainer_state.pt").is_file()
-    if resume and saved_cfg.is_file():
-        diff = changed_fields(json.loads(saved_cfg.read_text()), cfg, _RESUMABLE)
-        if diff:
-            raise ScenarioError(
-                f"{out} holds a run with a different config ({', '.join(diff)} differ); use another --out"
-            )
-    saved_cfg.write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
-    return resume
-
-
 def _load_data(cfg: NavigatorTrainConfig, data_dir: Path, out: Path) -> _Data:
     """The house split (written to ``OUT/splits``), the example pools of the sources, their scenes."""
     ndh_path = data_dir / cfg.ndh
@@ -552,7 +537,7 @@ def train(cfg: NavigatorTrainConfig, data_dir: Path, out: Path, quiet: bool = Fa
     _check(cfg)
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
-    resume = _open_run(cfg, out)
+    resume = open_run(out, cfg, _RESUMABLE)
     t_start = time.time()
     data = _load_data(cfg, data_dir, out)
     tokenizer = load_tokenizer()

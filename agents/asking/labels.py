@@ -179,19 +179,24 @@ def asking_runner(
     batch: int,
     guide: Any = None,
     questioner: Any = None,
+    guide_blind: bool = False,
 ) -> Any:
     """A :class:`~gameplay.play.BatchRunner` of general game-play (viewpoint actions) on ``games``:
-    ``navigator`` asking when ``asker`` says so, with ``guide`` and ``questioner`` (template by default)."""
+    ``navigator`` asking when ``asker`` says so, with ``guide`` and ``questioner`` (template by default).
+    With ``guide_blind`` the guide cannot see the navigator and answers behind the filter localizer
+    (docs/localization.md)."""
     from agents.asking.policies import AskingNavigator
     from agents.scripted.guide import TemplateGuide
+    from agents.scripted.localizer import BlindGuide, FilterLocalizer
     from agents.scripted.questioner import TemplateQuestioner
     from gameplay.env import raw_env
     from gameplay.play import BatchRunner
 
+    guide = TemplateGuide() if guide is None else guide
     lineup = {
         "navigator": AskingNavigator(navigator, asker),
         "questioner": TemplateQuestioner() if questioner is None else questioner,
-        "guide": TemplateGuide() if guide is None else guide,
+        "guide": BlindGuide(FilterLocalizer(), guide) if guide_blind else guide,
     }
 
     def make_env() -> Any:
@@ -202,6 +207,7 @@ def asking_runner(
             action_space="viewpoint",
             max_steps=max_steps,
             max_turns=max_turns,
+            guide_blind=bool(guide_blind),
         )
 
     return BatchRunner(make_env, lineup, batch_size=max(1, batch))
@@ -220,6 +226,7 @@ def rule_rollouts(
     features: Any = None,
     timing: bool = False,
     uncertainty: bool = False,
+    guide_blind: bool = False,
 ) -> tuple[LabelledSteps, dict[str, int]]:
     """Teacher-rule labels from general game-play of ``navigator`` (a VisitronNavigatorPolicy) on every
     game of ``games``, once per driver (an asking-policy spec, or ``teacher``: the rules drive).
@@ -233,7 +240,14 @@ def rule_rollouts(
         rec = RuleRecorder(rules, None if spec == "teacher" else resolve("asking", spec), inputs)
         episodes = [(g, (seed + 7919 * d) * 1_000_003 + g) for g in range(len(games))]
         runner = asking_runner(
-            navigator, rec, games, features, max_steps, max_turns, min(batch_size, len(episodes))
+            navigator,
+            rec,
+            games,
+            features,
+            max_steps,
+            max_turns,
+            min(batch_size, len(episodes)),
+            guide_blind=guide_blind,
         )
         runner.run(episodes)
         xs += rec.x
@@ -318,13 +332,17 @@ def play_forks(
     batch_size: int = 16,
     timing: bool = False,
     uncertainty: bool = False,
+    guide_blind: bool = False,
 ) -> tuple[list[Any], dict[int, torch.Tensor]]:
     """Play each (game, seed) episode asking as ``before`` until its fork step ``forks[seed]``, there
     asking (``ask``) or not, then as ``after``. Returns the records (in order) and the attended state at
     each reached fork, by seed."""
     fork = _Fork(before, after, forks, ask, HeadInputs(timing, uncertainty))
     batch = max(1, min(batch_size, len(episodes)))
-    records = asking_runner(navigator, fork, games, features, max_steps, max_turns, batch).run(episodes)
+    runner = asking_runner(
+        navigator, fork, games, features, max_steps, max_turns, batch, guide_blind=guide_blind
+    )
+    records = runner.run(episodes)
     return records, fork.states
 
 
@@ -344,6 +362,7 @@ def counterfactual_rollouts(
     features: Any = None,
     timing: bool = False,
     uncertainty: bool = False,
+    guide_blind: bool = False,
 ) -> LabelledSteps:
     """Value-of-asking labels: for ``states_per_driver`` (game, seed, fork step) draws per driver, play on
     with and without an exchange at the fork (same seed), then ``after``; value = GP(ask) - GP(no ask),
@@ -352,7 +371,7 @@ def counterfactual_rollouts(
     from gameplay.policy import resolve
 
     rules = dict(max_steps=max_steps, max_turns=max_turns, batch_size=batch_size)
-    rules.update(timing=timing, uncertainty=uncertainty)
+    rules.update(timing=timing, uncertainty=uncertainty, guide_blind=guide_blind)
     xs, ys, values, tags = [], [], [], []
     for d, spec in enumerate(drivers):
         rng = np.random.default_rng([seed, d, 4243])

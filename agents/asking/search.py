@@ -97,6 +97,8 @@ whatever the navigator (0 = keep the searched threshold): a cost in metres suits
     "question exchanges per episode"
     rollout_batch: int = 64
     "episodes in flight"
+    guide_blind: bool = False
+    "search (and validate) in games with the blind guide (guide_blind, filter localizer; docs/localization.md)"
     seed: int = 0
     "seed of the draws of games, episode seeds and candidates"
     threads: int = 1
@@ -155,7 +157,9 @@ def play_population(
     episodes = [(int(g), int(s)) for _ in range(n_c) for g, s in zip(game_ids, seeds)]
     asker = PopulationAsker(weights, thresholds, [c for c in range(n_c) for _ in range(n_g)])
     batch = max(1, min(cfg.rollout_batch, len(episodes)))
-    runner = asking_runner(navigator, asker, games, None, cfg.max_steps, cfg.max_turns, batch)
+    runner = asking_runner(
+        navigator, asker, games, None, cfg.max_steps, cfg.max_turns, batch, guide_blind=cfg.guide_blind
+    )
     records = runner.run(episodes)
     gp = np.array([float(r.metrics["gp"]) for r in records]).reshape(n_c, n_g)
     questions = np.array([float(r.metrics["questions"]) for r in records]).reshape(n_c, n_g)
@@ -345,6 +349,8 @@ def calibrate_threshold(
 def _key(cfg: AskerSearchConfig, fingerprint: str) -> dict[str, Any]:
     """What a saved search state must match to be resumed (all but the iteration count and threads)."""
     d = config_to_dict(cfg)
+    if not d.get("guide_blind"):  # so that searches saved before the field existed still resume
+        d.pop("guide_blind", None)
     return {"navigator_fingerprint": fingerprint} | {
         k: v
         for k, v in d.items()

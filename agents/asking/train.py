@@ -131,6 +131,8 @@ facts the navigator has), not only the navigator's attended state"
     "decision threshold stored with the head (LearnedAsker's default is 0.5; ``learned:DIR:T`` overrides)"
     rollout_batch: int = 16
     "episodes in flight during the oracle rollouts"
+    guide_blind: bool = False
+    "the rollouts' games with the blind guide (guide_blind, filter localizer; docs/localization.md), where the template questioner says where the navigator is"
     seed: int = 0
     "seed of the head init, the batches and the rollouts"
     threads: int = 0
@@ -409,7 +411,7 @@ def _extract(
     policy = VisitronNavigatorPolicy(model=model, tokenizer=tokenizer)
     train_sets, val_sets = _rollout_sets(cfg, nav_info, data_dir, sim, train_g, val_g)
     roll = dict(seed=cfg.seed, max_steps=cfg.max_steps, max_turns=cfg.max_turns, batch_size=cfg.rollout_batch)
-    roll.update(timing=cfg.timing_features, uncertainty=cfg.uncertainty_features)
+    roll.update(timing=cfg.timing_features, uncertainty=cfg.uncertainty_features, guide_blind=cfg.guide_blind)
     drivers = [d.strip() for d in cfg.oracle_drivers.split(",") if d.strip()]
     for key, sets in (("oracle", train_sets), ("oracle_val", val_sets)):
         on = cfg.oracle_weight > 0 or key == "oracle_val"
@@ -447,6 +449,7 @@ def _cached_steps(
         "human",
         "timing_",
         "uncertainty_",
+        "guide_blind",
     )
     data_keys = [k for k in cfg_dict if k.startswith(prefixes) and not k.endswith(("_weight", "_soft"))]
     cache_key = {"navigator_fingerprint": fingerprint, **{k: cfg_dict[k] for k in data_keys}}

@@ -1,4 +1,6 @@
-# Seq2seq Questioner, tiny: scripted dialogs, then NDH's human questions; about 25 minutes on one CPU core
+# Seq2seq Questioner, tiny: scripted dialogs (30% of them with the blind guide, where the template
+# questioner says where the navigator is), then NDH's human questions (those that describe where the
+# navigator is also as blind-guide examples); about 25 minutes on one CPU core
 # (1,100 steps). Its held-out houses are the game-play navigator's (test 0.33 / val 0.15, split_seed 0), so
 # the all-learned lineup plays houses none of its agents trained on.
 #   gameplay train questioner --config agents/configs/questioner-tiny.yaml --data ../shared/data --out runs/questioner-tiny
@@ -11,7 +13,7 @@ attention_heads: 4
 ffn_dim: 512
 dropout: 0.1
 max_source_len: 256
-max_target_len: 32
+max_target_len: 64
 lookahead: 5
 step_features: false
 ndh: [ndh/val_seen.json]
@@ -23,6 +25,8 @@ scripted_episodes: 1500
 scripted_real_episodes: 600
 scripted_val_games: procedural:6:2
 scripted_val_episodes: 48
+scripted_blind_share: 0.3
+human_blind: true
 batch_size: 32
 lr: 0.001
 finetune_lr: 0.0003

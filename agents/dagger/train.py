@@ -84,6 +84,8 @@ class DaggerConfig(VisitronConfig):
 adapts the navigator to that guide)"
     schedules: str = "every:1; every:2; every:3; every:4=2; every:5; every:6; every:7; every:8; random:0.15; random:0.3; never=1.5"
     "asking-schedule mix (general game-play; every:K asks as regular mode does)"
+    stop_weight: float = 1.0
+    "weight of the STOP labels in the imitation loss, against 1 for every other label (STOP is one label a game among many moves, and the navigator stops short or too late; issue #30)"
     blind_share: float = 0.0
     "share of each round's training games played with the blind guide (guide_blind: the `filter` localizer finds the navigator from the questioner's description first; docs/localization.md)"
     lookahead: int = 5
@@ -239,6 +241,8 @@ def _check(cfg: DaggerConfig) -> None:
         raise ScenarioError("config: real_share and beta_start must be in [0, 1]")
     if not 0.0 <= cfg.blind_share <= 1.0:
         raise ScenarioError(f"config: blind_share must be in [0, 1], not {cfg.blind_share}")
+    if not (cfg.stop_weight > 0 and math.isfinite(cfg.stop_weight)):
+        raise ScenarioError(f"config: stop_weight must be a positive number, not {cfg.stop_weight}")
 
 
 def _build_model(cfg: DaggerConfig, out: Path, resume: bool) -> tuple[VisitronNavigator, Any, dict]:
@@ -347,6 +351,23 @@ def _collect(
     return trajs
 
 
+def stop_weighted_loss(
+    logits: torch.Tensor, targets: torch.Tensor, model: VisitronNavigator, cfg: DaggerConfig
+) -> torch.Tensor:
+    """Cross-entropy of ``logits`` (B, T, A) against ``targets`` (B, T; -100 ignored), each STOP label
+    counting ``cfg.stop_weight`` and every other label 1: the weighted mean over the labels."""
+    from gameplay.state import STOP, T_STOP
+
+    stop = STOP if model.config.action_space == "viewpoint" else T_STOP
+    flat, y = logits.reshape(-1, logits.shape[-1]).float(), targets.reshape(-1)
+    keep = y != -100
+    if not bool(keep.any()):
+        return flat.sum() * 0.0
+    nll = torch.nn.functional.cross_entropy(flat[keep], y[keep], reduction="none")
+    w = torch.where(y[keep] == stop, float(cfg.stop_weight), 1.0)
+    return (w * nll).sum() / w.sum()
+
+
 def _update(
     model: VisitronNavigator, opt: Any, replay: Replay, tok: Any, cfg: DaggerConfig, rnd: int, bf16: bool
 ) -> float:
@@ -359,7 +380,12 @@ def _update(
             replay.sample(rng, cfg.batch_size), tok, model.config, cfg.train_max_steps
         )
         with autocast(bf16):
-            loss = model(batch, targets)["loss"]
+            out = model(batch, None if cfg.stop_weight != 1.0 else targets)
+            loss = (
+                out["loss"]
+                if cfg.stop_weight == 1.0
+                else stop_weighted_loss(out["logits"], targets, model, cfg)
+            )
         opt.zero_grad(set_to_none=True)
         loss.float().backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)

@@ -36,9 +36,14 @@ def _group_means(rows: list[dict], lineups: Sequence[str], metric: str) -> dict[
     return {k: float(np.mean([p[k] for p in per])) for k in keys}
 
 
-def paired_differences(out_dir: str | Path, lineups: Sequence[str], against: str) -> dict[str, Any]:
+def paired_differences(
+    out_dir: str | Path, lineups: Sequence[str], against: str | Sequence[str]
+) -> dict[str, Any]:
     """For each of :data:`METRICS`: the group's mean, the reference's, and the paired difference
-    (group - reference) with its 95% CI and p-value, over the games both have."""
+    (group - reference) with its 95% CI and p-value, over the games both have. ``against`` is one
+    lineup or a group of them (the same navigator seeds as ``lineups``, in another condition), averaged
+    per game like ``lineups``."""
+    refs = [against] if isinstance(against, str) else list(against)
     from gameplay.tournament.stats import paired_bootstrap
     from gameplay.tournament.store import ResultStore
 
@@ -46,15 +51,19 @@ def paired_differences(out_dir: str | Path, lineups: Sequence[str], against: str
         have = set(store.metric_columns())
         rows = store.rows(["lineup", "scenario", "game_id", "seed", *[m for m in METRICS if m in have]])
     names = {r["lineup"] for r in rows}
-    missing = [n for n in [*lineups, against] if n not in names]
+    missing = [n for n in [*lineups, *refs] if n not in names]
     if missing:
         raise ScenarioError(f"{out_dir}: no episodes of lineup(s) {missing}; lineups: {sorted(names)}")
-    out: dict[str, Any] = {"lineups": list(lineups), "against": against, "metrics": {}}
+    out: dict[str, Any] = {
+        "lineups": list(lineups),
+        "against": against if isinstance(against, str) else refs,
+        "metrics": {},
+    }
     for m in METRICS:
         if m not in have:
             continue
-        a, b = _group_means(rows, lineups, m), _group_means(rows, [against], m)
-        test = paired_bootstrap(a, b, ("group", against))
+        a, b = _group_means(rows, lineups, m), _group_means(rows, refs, m)
+        test = paired_bootstrap(a, b, ("group", ",".join(refs)))
         keys = sorted(set(a) & set(b))
         out["metrics"][m] = {
             "group": float(np.mean([a[k] for k in keys])) if keys else None,
@@ -68,14 +77,19 @@ def paired_differences(out_dir: str | Path, lineups: Sequence[str], against: str
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m agents.localizer.compare OUT --lineups A,B,C --against REF``: prints JSON."""
+    """``python -m agents.localizer.compare OUT --lineups A,B,C --against REF[,REF2,...]``: prints JSON."""
     p = argparse.ArgumentParser(prog="python -m agents.localizer.compare", description=__doc__.split("::")[0])
     p.add_argument("out", help="a tournament's --out folder")
     p.add_argument("--lineups", required=True, help="comma-separated lineup names, averaged per game")
-    p.add_argument("--against", required=True, help="the reference lineup")
+    p.add_argument(
+        "--against", required=True, help="the reference lineup, or comma-separated lineups averaged per game"
+    )
     args = p.parse_args(argv)
+    refs = [n for n in args.against.split(",") if n]
     try:
-        result = paired_differences(args.out, [n for n in args.lineups.split(",") if n], args.against)
+        result = paired_differences(
+            args.out, [n for n in args.lineups.split(",") if n], refs[0] if len(refs) == 1 else refs
+        )
     except ScenarioError as exc:
         print(f"agents.localizer.compare: error: {exc}", file=sys.stderr)
         return 2

@@ -147,10 +147,12 @@ WHEREABOUTS_DIRECTIONS: dict[str, str] = {
     "right": "To my right",
     "behind": "Behind me",
 }
-_PHRASE_WORD = {v: k for k, v in WHEREABOUTS_DIRECTIONS.items()}
-_ROOM_RE = re.compile(r"\bI'm in (?:the )?([^.]+?)\.")
-_SEEN_RE = re.compile("(" + "|".join(sorted(_PHRASE_WORD, key=len, reverse=True)) + r"): ([^.]*)\.")
-_MOVES_RE = re.compile(r"\bI've moved (\d+) steps? since\b|\bI haven't moved\b")
+_PHRASE_WORD = {v.lower(): k for k, v in WHEREABOUTS_DIRECTIONS.items()}
+_ROOM_RE = re.compile(r"\bI'm in (?:the )?([^.]+?)\.", re.IGNORECASE)
+_SEEN_RE = re.compile(
+    "(" + "|".join(sorted(_PHRASE_WORD, key=len, reverse=True)) + r"): ([^.]*)\.", re.IGNORECASE
+)
+_MOVES_RE = re.compile(r"\bI've moved (\d+) steps? since\b|\bI haven't moved\b", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -206,13 +208,19 @@ def describe_whereabouts(
 
 
 def parse_whereabouts(text: str) -> Whereabouts:
-    """Read :func:`describe_whereabouts` back (any text: what it does not say is None or empty)."""
+    """Read :func:`describe_whereabouts` back (any text: what it does not say is None or empty).
+
+    Case and the spaces a tokenizer's decoding leaves around punctuation (``"i ' m in the kitchen ."``,
+    as an uncased seq2seq questioner says it) are ignored; names come back lower-cased, as the house
+    spells its rooms and tags."""
+    text = re.sub(r"\s*'\s*", "'", text)
+    text = re.sub(r"\s+([.,:?!])", r"\1", text)
     room = _ROOM_RE.search(text)
     seen: dict[str, list[str]] = {}
     for m in _SEEN_RE.finditer(text):
-        seen.setdefault(_PHRASE_WORD[m.group(1)], []).extend(
-            n.strip() for n in m.group(2).split(",") if n.strip()
+        seen.setdefault(_PHRASE_WORD[m.group(1).lower()], []).extend(
+            n.strip().lower() for n in m.group(2).split(",") if n.strip()
         )
     moved = _MOVES_RE.search(text)
     moves = None if moved is None else int(moved.group(1) or 0)
-    return Whereabouts(room.group(1).strip() if room else None, seen, moves)
+    return Whereabouts(room.group(1).strip().lower() if room else None, seen, moves)

@@ -56,6 +56,7 @@ __all__ = [
     "example_from_observation",
     "ndh_examples",
     "cvdn_examples",
+    "describes",
     "r2r_examples",
     "instruction_prefix",
     "scripted_examples",
@@ -151,15 +152,33 @@ def guide_input(
     return f"{style} [TAR] {target} [NAV] {q} [SEP] {path_text(path, max_objects)} [SEP] {render_dialog(dialog_text)}".strip()
 
 
-def questioner_input(target: str, dialog_text: str, tags: str, steps_since: int, style: str = "human") -> str:
+def questioner_input(
+    target: str,
+    dialog_text: str,
+    tags: str,
+    steps_since: int,
+    style: str = "human",
+    room: str | None = None,
+    moves: int | None = None,
+) -> str:
     """The questioner's source text: style, target, the moves since the last answer, what is in view by
-    direction (the env's ``tags``), then the dialog so far (newest first)."""
+    direction (the env's ``tags``), then the dialog so far (newest first).
+
+    With a blind guide the env also tells the questioner its ``room`` and ``moves`` (viewpoint changes
+    since the last answer); they come after the moves as ``here: room, N moves.``, so the model learns to
+    describe where it is only when the guide cannot see it (sighted inputs are unchanged)."""
     moved = (
         f"moved {int(steps_since)} steps since the last answer"
         if dialog_text
         else f"moved {int(steps_since)} steps"
     )
-    return f"{style} [TAR] {target} [SEP] {moved}. [SEP] {tags} [SEP] {render_dialog(dialog_text)}".strip()
+    here = ""
+    if room is not None:
+        n = "" if moves is None else f", {int(moves)} moves"
+        here = f" here: {' '.join(str(room).split())}{n}."
+    return (
+        f"{style} [TAR] {target} [SEP] {moved}.{here} [SEP] {tags} [SEP] {render_dialog(dialog_text)}".strip()
+    )
 
 
 def step_features(path: str | Mapping[str, Any], lookahead: int) -> np.ndarray:
@@ -273,6 +292,7 @@ def _pair_examples(
     start_heading: float,
     origin: str,
     lookahead: int,
+    blind: bool = False,
 ) -> Example | None:
     question, answer = turns[q].text, turns[q + 1].text
     utterance = " ".join((answer if role == GUIDE else question).split())
@@ -280,22 +300,49 @@ def _pair_examples(
         return None
     heading = arrival_heading(scene, history, start_heading)
     dialog = dialog_text_of(turns[:q])
+    steps = _steps_since(turns, q)
     if role == GUIDE:
         path = lookahead_from_path(scene, guide_path, heading, end_panos, lookahead)
         obs = {"target": target, "dialog": dialog, "question": " ".join(question.split()), "path": path}
     else:
         obs = {"target": target, "dialog": dialog, "tags": tags_by_direction(scene, history[-1], heading)}
-    return example_from_observation(
-        role, obs, utterance, scene.name, _steps_since(turns, q), lookahead, "human", origin
-    )
+        room = scene.room_name(history[-1])
+        if blind and describes(utterance, room, obs["tags"]):
+            obs.update(room=room, moves=steps)
+    return example_from_observation(role, obs, utterance, scene.name, steps, lookahead, "human", origin)
+
+
+#: Phrases by which a question says where the navigator is (see :func:`describes`).
+_WHEREABOUTS_PHRASES = re.compile(
+    r"\b(i'?m in|i am in|i'?m at|i am at|i'?m standing|i am standing|i see|i can see)\b"
+)
+
+
+def describes(question: str, room: str, tags: str) -> bool:
+    """Whether a human question says where the navigator is: it names the room (unless the room is only
+    an id, "room 7"), or an object in view (the env's ``tags``), or says "I'm in", "I see"..."""
+    q = " " + " ".join(re.findall(r"[a-z']+", question.lower())) + " "
+    if _WHEREABOUTS_PHRASES.search(q):
+        return True
+    if room and not re.match(r"^(room|area) \d|^unlabelled", room) and f" {room.lower()} " in q:
+        return True
+    names = {n.strip().lower() for part in tags.split(";") for n in part.split(":", 1)[-1].split(",")}
+    return any(n and f" {n} " in q for n in names)
 
 
 def ndh_examples(
-    instances: Iterable[NDHInstance], scenes: Mapping[str, Scene], role: str, lookahead: int = 5
+    instances: Iterable[NDHInstance],
+    scenes: Mapping[str, Scene],
+    role: str,
+    lookahead: int = 5,
+    blind: bool = False,
 ) -> list[Example]:
     """One example per NDH instance with a dialog: its last question-answer pair, asked at
     ``start_pano``. The guide saw the instance's ``planner_path``; the navigator faced the direction of
-    its last move (``nav_history``), or the instance's start heading when it had not moved."""
+    its last move (``nav_history``), or the instance's start heading when it had not moved.
+
+    ``blind`` (questioner): questions that describe where the navigator is (:func:`describes`) also get
+    the blind guide's ``room`` and ``moves`` in their input, as the env gives them with ``guide_blind``."""
     out = []
     for inst in instances:
         pairs = _qa_pairs(inst.dialog)
@@ -314,6 +361,7 @@ def ndh_examples(
             inst.start_heading,
             "ndh",
             lookahead,
+            blind,
         )
         if ex is not None:
             out.append(ex)
@@ -321,10 +369,14 @@ def ndh_examples(
 
 
 def cvdn_examples(
-    dialogs: Iterable[CVDNDialog], scenes: Mapping[str, Scene], role: str, lookahead: int = 5
+    dialogs: Iterable[CVDNDialog],
+    scenes: Mapping[str, Scene],
+    role: str,
+    lookahead: int = 5,
+    blind: bool = False,
 ) -> list[Example]:
     """Every question-answer pair of whole CVDN dialogs; the guide saw the shortest path from where the
-    question was asked to the closest goal viewpoint."""
+    question was asked to the closest goal viewpoint (``blind``: as in :func:`ndh_examples`)."""
     out = []
     for d in dialogs:
         scene = scenes.get(d.scan)
@@ -347,6 +399,7 @@ def cvdn_examples(
                 d.start_heading,
                 "cvdn",
                 lookahead,
+                blind,
             )
             if ex is not None:
                 out.append(ex)
@@ -447,7 +500,12 @@ def example_from_observation(
         "tags": obs["tags"],
         "steps_since": int(steps_since),
     }
-    src = questioner_input(obs["target"], obs["dialog"], obs["tags"], steps_since, style)
+    room, moves = obs.get("room"), obs.get("moves")
+    if room is not None:  # a blind guide's questioner (see questioner_input)
+        seen.update(room=str(room), moves=None if moves is None else int(moves))
+    src = questioner_input(
+        obs["target"], obs["dialog"], obs["tags"], steps_since, style, room, seen.get("moves")
+    )
     return Example(QUESTIONER, src, utterance, scan, origin, None, seen)
 
 
@@ -482,22 +540,34 @@ class RecordingPolicy:
 
 
 def scripted_examples(
-    games: Any, episodes: int, seed: int = 0, lookahead: int = 5, ask_every: int = 4, batch_size: int = 32
+    games: Any,
+    episodes: int,
+    seed: int = 0,
+    lookahead: int = 5,
+    ask_every: int = 4,
+    batch_size: int = 32,
+    guide_blind: bool = False,
 ) -> tuple[list[Example], list[Example]]:
     """(guide examples, questioner examples) recorded from ``episodes`` games of the GameSet ``games``
     (every game once, then repeated with new seeds) played by FollowerNavigator (asking every
-    ``ask_every`` steps, general mode) with TemplateQuestioner and TemplateGuide."""
+    ``ask_every`` steps, general mode) with TemplateQuestioner and TemplateGuide.
+
+    With ``guide_blind`` the games have the blind guide (behind the filter localizer): the template
+    questioner then says where the navigator is, and only its examples are recorded (the guide's
+    would be answers from a belief, and its located viewpoint ids), so the guide list is empty."""
     from gameplay.env import raw_env
     from gameplay.play import BatchRunner
     from gameplay.policy import make_lineup
 
-    lineup = make_lineup("follower", "template", "template", f"every:{ask_every}")
+    lineup = make_lineup(
+        "follower", "template", "template", f"every:{ask_every}", localizer="filter" if guide_blind else None
+    )
     n = len(games)
     order = [(k % n, seed * 1_000_003 + k) for k in range(episodes)]
     runner_envs: list[Any] = []
 
     def make_env() -> Any:
-        e = raw_env(games=games, mode="general", lookahead=lookahead)
+        e = raw_env(games=games, mode="general", lookahead=lookahead, guide_blind=guide_blind)
         runner_envs.append(e)
         return e
 
@@ -506,11 +576,15 @@ def scripted_examples(
     questioner = RecordingPolicy(lineup["questioner"], QUESTIONER, scan_of, lookahead)
     runner = BatchRunner(
         make_env,
-        {"navigator": lineup["navigator"], "questioner": questioner, "guide": guide},
+        {
+            "navigator": lineup["navigator"],
+            "questioner": questioner,
+            "guide": lineup["guide"] if guide_blind else guide,
+        },
         min(batch_size, max(1, episodes)),
     )
     runner.run(order)
-    return guide.examples, questioner.examples
+    return ([] if guide_blind else guide.examples), questioner.examples
 
 
 # ----------------------------------------------------------------------------- files

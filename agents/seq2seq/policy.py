@@ -139,7 +139,15 @@ class Seq2SeqPolicy:
             feats = [step_features(o["path"], self.model.config.lookahead) for o in observations]
             return sources, feats
         sources = [
-            questioner_input(o["target"], o["dialog"], o["tags"], self._steps.update(s, o), self.style)
+            questioner_input(
+                o["target"],
+                o["dialog"],
+                o["tags"],
+                self._steps.update(s, o),
+                self.style,
+                o.get("room"),
+                None if o.get("moves") is None else int(o["moves"]),
+            )
             for o, s in zip(observations, slots)
         ]
         return sources, None

@@ -94,6 +94,10 @@ class TrainConfig(Seq2SeqConfig):
     "game set of the scripted validation dialogs (pre-training phase)"
     scripted_val_episodes: int = 48
     "scripted validation episodes"
+    scripted_blind_share: float = 0.0
+    "questioner only: share of the scripted episodes (train and validation) played with the blind guide (guide_blind, filter localizer), whose template questions say where the navigator is"
+    human_blind: bool = False
+    "questioner only: human questions that describe where the navigator is (they name its room or an object in view, or say 'I'm in' or 'I see') are also given the blind guide's room and moves, so they teach what to say to a blind guide"
     batch_size: int = 32
     "examples per optimiser step"
     lr: float = 1e-3
@@ -180,14 +184,26 @@ def prepare_data(cfg: TrainConfig, data_dir: Path | None, log: Any = print) -> d
     scenes, games, sources = _human_data(cfg, data_dir)
     split = house_split(games, cfg)
     human: list[Example] = []
+    blind_human = cfg.human_blind and role == QUESTIONER
     for kind, records in sources:
         make = ndh_examples if kind == "ndh" else cvdn_examples
         human += make(records, scenes, role, cfg.lookahead)
+        if blind_human:
+            human += [
+                e for e in make(records, scenes, role, cfg.lookahead, blind=True) if "room" in e.observation
+            ]
     pick = lambda ex, part: [e for e in ex if e.scan in set(split[part])]  # noqa: E731
-    pick_role = lambda pair: pair[0] if role == GUIDE else pair[1]  # noqa: E731
-    scripted = pick_role(
-        scripted_examples(load_game_set(cfg.scripted_games), cfg.scripted_episodes, cfg.seed, cfg.lookahead)
-    )
+
+    def play(games: Any, episodes: int, seed: int) -> list[Example]:
+        """The role's scripted examples of ``episodes`` games, a share of them with the blind guide."""
+        blind = round(episodes * cfg.scripted_blind_share) if role == QUESTIONER else 0
+        pair = scripted_examples(games, episodes - blind, seed, cfg.lookahead)
+        out = pair[0] if role == GUIDE else pair[1]
+        if blind:
+            out += scripted_examples(games, blind, seed + 7_919, cfg.lookahead, guide_blind=True)[1]
+        return out
+
+    scripted = play(load_game_set(cfg.scripted_games), cfg.scripted_episodes, cfg.seed)
     if data_dir is not None and cfg.scripted_real_episodes > 0:
         from scenarios.scene import load_cvdn_tables
         from scenarios.sets import house_splits
@@ -196,14 +212,10 @@ def prepare_data(cfg: TrainConfig, data_dir: Path | None, log: Any = print) -> d
         allowed = set(house_splits(data_dir)["train"])  # never the reserved val_unseen / test houses
         scans = [s for s in sorted(load_cvdn_tables(data_dir)[2]) if s not in held and s in allowed]
         real = load_game_set("cvdn:" + ",".join(scans), data_dir)
-        scripted += pick_role(
-            scripted_examples(real, cfg.scripted_real_episodes, cfg.seed + 1, cfg.lookahead)
-        )
+        scripted += play(real, cfg.scripted_real_episodes, cfg.seed + 1)
     r2r_parts = _r2r_parts(cfg, data_dir, split, scenes) if role == GUIDE else {}
     val_set = load_game_set(cfg.scripted_val_games)
-    scripted_val = pick_role(
-        scripted_examples(val_set, cfg.scripted_val_episodes, cfg.seed + 2, cfg.lookahead)
-    )
+    scripted_val = play(val_set, cfg.scripted_val_episodes, cfg.seed + 2)
     parts = {
         "scripted_train": scripted,
         "scripted_val": scripted_val,
@@ -553,6 +565,8 @@ def _main(args: Any, role: str) -> int:
         if getattr(args, "config", None) and _yaml_has_role(args.config):
             raise ScenarioError(f"{args.config}: role {cfg.role!r}, but this is `gameplay train {role}`")
         cfg = dataclasses.replace(cfg, role=role)
+    if not 0.0 <= cfg.scripted_blind_share <= 1.0:
+        raise ScenarioError(f"scripted_blind_share: {cfg.scripted_blind_share!r} is not in [0, 1]")
     data = Path(args.data).expanduser() if getattr(args, "data", None) else None
     with claim_out(args.out, role):
         train(cfg, Path(args.out), data)

@@ -110,6 +110,20 @@ def test_counterfactual_labels_are_the_gp_difference(navigator, games):
     assert all(int(tag.rsplit("/t", 1)[1]) < 6 for tag in steps.game)
 
 
+def test_labels_with_the_blind_guide_are_those_of_blind_games(navigator, games):
+    kw = dict(states_per_driver=8, margin=0.25, fork_max=6, max_steps=12, batch_size=4)
+    sighted = counterfactual_rollouts(navigator, games, ["never"], **kw)
+    blind = counterfactual_rollouts(navigator, games, ["never"], **kw, guide_blind=True)
+    again = counterfactual_rollouts(navigator, games, ["never"], **kw, guide_blind=True)
+    assert torch.equal(blind.value, again.value) and len(blind) > 0
+    assert blind.game == sighted.game  # the same forks, played with another guide
+    episodes, forks = [(0, 11), (1, 12)], {11: 0, 12: 0}
+    recs, _ = play_forks(navigator, games, episodes, forks, NeverAsk(), NeverAsk(), True, guide_blind=True)
+    for r in recs:  # the question at the fork was put to a blind guide, which located the navigator
+        assert r.metrics["dtc"] == 1 and r.metrics["le"] >= 0 and len(r.beliefs) == 1
+        assert r.transcript[0].text.startswith("I'm in")
+
+
 def _obs(step: int, questions: int) -> dict:
     return {"state": np.array([step, questions, 0.0, 0.0], dtype=np.float32)}
 

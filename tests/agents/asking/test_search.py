@@ -175,3 +175,21 @@ def test_the_saved_threshold_is_calibrated_to_the_target_rate(tmp_path, nav_dir,
     q_lo = next(p["questions"] for p in grid if p["threshold"] == lo)
     q_hi = next(p["questions"] for p in grid if p["threshold"] == hi)
     assert q_hi - 1e-3 <= q.mean() <= q_lo + 1e-3  # the grid is rounded to 3 decimals
+
+
+def test_guide_blind_searches_in_games_with_the_blind_guide(nav_dir, games):
+    from agents.asking.labels import asking_runner
+    from agents.asking.policies import EveryK
+
+    nav = VisitronNavigatorPolicy(str(nav_dir))
+    episodes = [(g, 40 + g) for g in range(len(games))]
+    ids, seeds = [g for g, _ in episodes], [s for _, s in episodes]
+    sighted = asking_runner(nav, EveryK(2), games, None, 10, 20, 4).run(episodes)
+    blind = asking_runner(nav, EveryK(2), games, None, 10, 20, 4, guide_blind=True).run(episodes)
+    assert all("le" not in r.metrics for r in sighted)
+    assert all(r.metrics["le"] >= 0 for r in blind if r.metrics["questions"])  # the guide localized
+    questions = [u.text for r in blind for u in r.transcript if u.speaker == "questioner"]
+    assert questions and all(q.startswith("I'm in") for q in questions)  # it describes where it is
+    cfg = _cfg(nav_dir, guide_blind=True)
+    gp, q = play_population(nav, games, ids, seeds, np.zeros((1, 7)), np.array([-1.0]), cfg)
+    assert q.sum() > 0

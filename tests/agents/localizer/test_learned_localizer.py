@@ -226,5 +226,19 @@ def test_paired_differences_of_a_tournament(tmp_path, capsys):
     le = got["metrics"]["le"]
     assert le["games"] == 16 and le["diff"] > 0 and le["ci"][0] <= le["diff"] <= le["ci"][1]
     assert le["group"] == pytest.approx(le["against"] + le["diff"])
+    # a group against a group: each side averaged per game first
+    assert compare([str(out), "--lineups", "random", "--against", "filter,learned"]) == 0
+    both = json.loads(capsys.readouterr().out)
+    assert both["against"] == ["filter", "learned"]
+    gp = both["metrics"]["gp"]
+    assert gp["against"] == pytest.approx((got["metrics"]["gp"]["against"] + _mean_gp(out, "learned")) / 2)
     assert compare([str(out), "--lineups", "nobody", "--against", "filter"]) == 2
     assert "nobody" in capsys.readouterr().err
+
+
+def _mean_gp(out, lineup: str) -> float:
+    from gameplay.tournament.store import ResultStore
+
+    with ResultStore.read(out) as store:
+        rows = [r for r in store.rows(["lineup", "gp"]) if r["lineup"] == lineup]
+    return sum(r["gp"] for r in rows) / len(rows)

@@ -60,6 +60,12 @@ def test_whereabouts_round_trip():
     assert parse_whereabouts("Turn left, then go straight.") == parse_whereabouts("")
 
 
+def test_whereabouts_read_as_an_uncased_model_says_them():
+    text = describe_whereabouts("living room", {"ahead": ["sofa"], "slightly left": ["tv"]}, 2, "Where?")
+    decoded = "i ' m in the living room . ahead of me : sofa . slightly to my left : tv . i ' ve moved 2 steps since your last answer . where ?"
+    assert parse_whereabouts(decoded) == parse_whereabouts(text) == parse_whereabouts(text.upper())
+
+
 def test_whereabouts_fit_the_utterance_limit():
     seen = {w: [f"object{k}" for k in range(30)] for w in ("ahead", "left", "right", "behind")}
     text = describe_whereabouts("kitchen", seen, 12, "Where is the lamp?", max_len=200)

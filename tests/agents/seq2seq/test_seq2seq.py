@@ -214,6 +214,51 @@ def test_scripted_examples_record_both_roles(scripted):
     assert all(e.role == QUESTIONER and "moved" in e.source and e.target for e in questioner)
 
 
+def test_blind_scripted_examples_describe_where_the_navigator_is(games):
+    from agents.seq2seq.policy import Seq2SeqPolicy
+
+    guide, questioner = scripted_examples(games, 6, seed=0, guide_blind=True)
+    assert guide == [] and questioner  # the blind guide's answers come from a belief: not recorded
+    for e in questioner:
+        room, moves = e.observation["room"], e.observation["moves"]
+        assert f"here: {room}, {moves} moves. [SEP]" in e.source and e.target.startswith("I'm in")
+    sighted = scripted_examples(games, 6, seed=0)[1]
+    assert all("here:" not in e.source and "room" not in e.observation for e in sighted)
+    # the policy builds the same source from the env's observation
+    obs = {
+        "target": "lamp",
+        "dialog": "",
+        "tags": "ahead: bed",
+        "state": [0, 0, 0, 0],
+        "room": "bedroom",
+        "moves": 0,
+    }
+    policy = Seq2SeqPolicy.__new__(Seq2SeqPolicy)
+    policy.role, policy.style = QUESTIONER, "scripted"
+    from agents.seq2seq.data import StepsSinceAnswer
+
+    policy._steps = StepsSinceAnswer()
+    policy._steps.reset(1)
+    src, _ = policy.inputs([obs], [0])
+    assert src == ["scripted [TAR] lamp [SEP] moved 0 steps. here: bedroom, 0 moves. [SEP] ahead: bed [SEP]"]
+
+
+@pytest.mark.parametrize(
+    "question, room, tags, says",
+    [
+        ("I'm in the bathroom, where now?", "room 3", "", True),
+        ("okay, kitchen or hall?", "kitchen", "", True),
+        ("which way?", "room 7", "ahead: sofa", False),
+        ("go past the sofa?", "room 7", "ahead: sofa, lamp", True),
+        ("is it in room 7?", "room 7", "", False),  # a region id is not a description
+    ],
+)
+def test_describes(question, room, tags, says):
+    from agents.seq2seq.data import describes
+
+    assert describes(question, room, tags) is says
+
+
 def test_ndh_examples(data_dir):
     from scenarios.datasets import read_ndh
     from scenarios.scene import load_matterport_scene
@@ -231,6 +276,11 @@ def test_ndh_examples(data_dir):
         steps = ex.observation["path"]["steps"]
         assert [s["viewpoint"] for s in steps] == list(inst.planner_path[1:6])
     assert all(q.target == " ".join(i.dialog[-2].text.split()) for q, i in zip(questioner, with_dialog))
+    blind = ndh_examples(insts, scenes, QUESTIONER, blind=True)
+    marked = [b for b in blind if "room" in b.observation]
+    assert [b.target for b in blind] == [q.target for q in questioner] and marked
+    assert all(" here: " in b.source for b in marked)
+    assert all(b.source == q.source for b, q in zip(blind, questioner) if "room" not in b.observation)
 
 
 # ----------------------------------------------------------------------------- policy

@@ -187,7 +187,7 @@ def asking_runner(
     (docs/localization.md)."""
     from agents.asking.policies import AskingNavigator
     from agents.scripted.guide import TemplateGuide
-    from agents.scripted.localizer import BlindGuide, FilterLocalizer
+    from agents.scripted.localizer import BlindGuide
     from agents.scripted.questioner import TemplateQuestioner
     from gameplay.env import raw_env
     from gameplay.play import BatchRunner
@@ -196,7 +196,7 @@ def asking_runner(
     lineup = {
         "navigator": AskingNavigator(navigator, asker),
         "questioner": TemplateQuestioner() if questioner is None else questioner,
-        "guide": BlindGuide(FilterLocalizer(), guide) if guide_blind else guide,
+        "guide": BlindGuide.behind_filter(guide) if guide_blind else guide,
     }
 
     def make_env() -> Any:

@@ -48,6 +48,7 @@ from agents.dagger.houses import HouseSplit, cvdn_spec, house_split
 from agents.dagger.mix import mixed
 from agents.precision import RateWatch, autocast, log_precision, parse_bf16
 from agents.rng import rng_state, set_rng_state
+from agents.scripted.common import stop_action
 from agents.visitron.model import VisitronConfig, VisitronNavigator, build_model
 from agents.visitron.train import _save
 from scenarios.errors import ScenarioError
@@ -351,20 +352,15 @@ def _collect(
     return trajs
 
 
-def stop_weighted_loss(
-    logits: torch.Tensor, targets: torch.Tensor, model: VisitronNavigator, cfg: DaggerConfig
-) -> torch.Tensor:
-    """Cross-entropy of ``logits`` (B, T, A) against ``targets`` (B, T; -100 ignored), each STOP label
-    counting ``cfg.stop_weight`` and every other label 1: the weighted mean over the labels."""
-    from gameplay.state import STOP, T_STOP
-
-    stop = STOP if model.config.action_space == "viewpoint" else T_STOP
+def stop_weighted_loss(logits: torch.Tensor, targets: torch.Tensor, stop: int, weight: float) -> torch.Tensor:
+    """Cross-entropy of ``logits`` (B, T, A) against ``targets`` (B, T; -100 ignored), each label
+    ``stop`` (the STOP action) counting ``weight`` and every other label 1: the weighted mean."""
     flat, y = logits.reshape(-1, logits.shape[-1]).float(), targets.reshape(-1)
     keep = y != -100
     if not bool(keep.any()):
         return flat.sum() * 0.0
     nll = torch.nn.functional.cross_entropy(flat[keep], y[keep], reduction="none")
-    w = torch.where(y[keep] == stop, float(cfg.stop_weight), 1.0)
+    w = torch.where(y[keep] == stop, float(weight), 1.0)
     return (w * nll).sum() / w.sum()
 
 
@@ -380,12 +376,11 @@ def _update(
             replay.sample(rng, cfg.batch_size), tok, model.config, cfg.train_max_steps
         )
         with autocast(bf16):
-            out = model(batch, None if cfg.stop_weight != 1.0 else targets)
-            loss = (
-                out["loss"]
-                if cfg.stop_weight == 1.0
-                else stop_weighted_loss(out["logits"], targets, model, cfg)
-            )
+            if cfg.stop_weight == 1.0:
+                loss = model(batch, targets)["loss"]
+            else:
+                stop = stop_action(model.config.action_space)
+                loss = stop_weighted_loss(model(batch)["logits"], targets, stop, cfg.stop_weight)
         opt.zero_grad(set_to_none=True)
         loss.float().backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
@@ -517,9 +512,9 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     rules = {"mode": "general", "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
     blind = None
     if cfg.blind_share > 0:  # the same partners, the guide behind the scripted localizer
-        from agents.scripted.localizer import BlindGuide, FilterLocalizer
+        from agents.scripted.localizer import BlindGuide
 
-        blind = dict(lineup, guide=BlindGuide(FilterLocalizer(), lineup["guide"]))
+        blind = dict(lineup, guide=BlindGuide.behind_filter(lineup["guide"]))
     runners = [
         (
             _runner(gs, lineup, cfg.batch_envs, **rules),

@@ -61,9 +61,9 @@ def make_partners(guide: str, questioner: str) -> dict[str, Any]:
 def blind_partners(cfg: GameplayTrainConfig, partners: dict[str, Any]) -> dict[str, Any]:
     """With ``guide_blind``, the guide behind the scripted filter localizer (in place); else as given."""
     if cfg.guide_blind:
-        from agents.scripted.localizer import BlindGuide, FilterLocalizer
+        from agents.scripted.localizer import BlindGuide
 
-        partners["guide"] = BlindGuide(FilterLocalizer(), partners["guide"])
+        partners["guide"] = BlindGuide.behind_filter(partners["guide"])
     return partners
 
 

@@ -141,6 +141,13 @@ class BlindGuide:
         self.localizer = localizer
         self.answerer = answerer
 
+    @classmethod
+    def behind_filter(cls, answerer: Any) -> BlindGuide:
+        """``answerer`` behind a :class:`FilterLocalizer` with its defaults: the blind guide that the
+        trainers' blind games play with (dagger ``blind_share``, finetune and the asking trainers'
+        ``guide_blind``)."""
+        return cls(FilterLocalizer(), answerer)
+
     @property
     def gathers_batch(self) -> bool:
         """As the answerer (a neural guide's batching; :class:`gameplay.play.BatchRunner`)."""

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.scripted.language import parse_tags
 from gameplay.policy import slot_ids
 from gameplay.state import turn_word
 from scenarios.datasets import CVDNDialog, NDHInstance, R2RPath
@@ -326,8 +327,8 @@ def describes(question: str, room: str, tags: str) -> bool:
         return True
     if room and not re.match(r"^(room|area) \d|^unlabelled", room) and f" {room.lower()} " in q:
         return True
-    names = {n.strip().lower() for part in tags.split(";") for n in part.split(":", 1)[-1].split(",")}
-    return any(n and f" {n} " in q for n in names)
+    names = {n.lower() for seen in parse_tags(tags).values() for n in seen}
+    return any(f" {n} " in q for n in names)
 
 
 def ndh_examples(
@@ -572,19 +573,19 @@ def scripted_examples(
         return e
 
     scan_of = lambda slot: runner_envs[slot].game.game.scan  # noqa: E731
-    guide = RecordingPolicy(lineup["guide"], GUIDE, scan_of, lookahead)
+    guide = None if guide_blind else RecordingPolicy(lineup["guide"], GUIDE, scan_of, lookahead)
     questioner = RecordingPolicy(lineup["questioner"], QUESTIONER, scan_of, lookahead)
     runner = BatchRunner(
         make_env,
         {
             "navigator": lineup["navigator"],
             "questioner": questioner,
-            "guide": lineup["guide"] if guide_blind else guide,
+            "guide": lineup["guide"] if guide is None else guide,
         },
         min(batch_size, max(1, episodes)),
     )
     runner.run(order)
-    return ([] if guide_blind else guide.examples), questioner.examples
+    return ([] if guide is None else guide.examples), questioner.examples
 
 
 # ----------------------------------------------------------------------------- files

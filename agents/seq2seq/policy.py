@@ -146,7 +146,7 @@ class Seq2SeqPolicy:
                 self._steps.update(s, o),
                 self.style,
                 o.get("room"),
-                None if o.get("moves") is None else int(o["moves"]),
+                o.get("moves"),
             )
             for o, s in zip(observations, slots)
         ]

@@ -374,25 +374,21 @@ def test_blind_share_plays_that_share_of_the_games_with_the_blind_guide(tmp_path
 
 
 def test_stop_weighted_loss_counts_each_stop_label_that_many_times():
-    from types import SimpleNamespace
-
     from gameplay.state import STOP, T_STOP
 
     torch.manual_seed(0)
     logits = torch.randn(3, 4, 6)
     targets = torch.tensor([[2, 0, -100, 3], [0, 0, 4, -100], [5, 1, 0, 2]])
-    nav = SimpleNamespace(config=SimpleNamespace(action_space="viewpoint"))
-    one = dagger.stop_weighted_loss(logits, targets, nav, dagger.DaggerConfig(stop_weight=1.0))
+    one = dagger.stop_weighted_loss(logits, targets, STOP, 1.0)
     plain = torch.nn.functional.cross_entropy(logits.reshape(-1, 6), targets.reshape(-1), ignore_index=-100)
     assert torch.allclose(one, plain)
     # weight 3: the same as repeating every STOP label three times
     keep = targets.reshape(-1) != -100
     y, lg = targets.reshape(-1)[keep], logits.reshape(-1, 6)[keep]
     rep = torch.cat([lg] + [lg[y == STOP]] * 2), torch.cat([y] + [y[y == STOP]] * 2)
-    three = dagger.stop_weighted_loss(logits, targets, nav, dagger.DaggerConfig(stop_weight=3.0))
+    three = dagger.stop_weighted_loss(logits, targets, STOP, 3.0)
     assert torch.allclose(three, torch.nn.functional.cross_entropy(*rep))
     # turn-based actions: STOP is T_STOP, and label 0 (turn left) counts once
-    turn = SimpleNamespace(config=SimpleNamespace(action_space="turn"))
     rep = torch.cat([lg] + [lg[y == T_STOP]] * 2), torch.cat([y] + [y[y == T_STOP]] * 2)
-    got = dagger.stop_weighted_loss(logits, targets, turn, dagger.DaggerConfig(stop_weight=3.0))
+    got = dagger.stop_weighted_loss(logits, targets, T_STOP, 3.0)
     assert torch.allclose(got, torch.nn.functional.cross_entropy(*rep)) and not torch.allclose(got, three)

@@ -6,6 +6,8 @@ and game-play imitation (DAgger) collection moves/s and training samples/s."""
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import os
 import tempfile
@@ -192,7 +194,8 @@ if __name__ == "__main__":
 def _guide_answers() -> dict:
     """Answers a second of the guides in game-play: the template guide, and the tiny seq2seq guide
     (``guide-tiny.yaml`` sizes, untrained, so it talks the full 48 tokens) with its games gathered into
-    one batch (``gathers_batch``, the default), without that, and reranking 8 samples; 64 games of
+    one batch (``gathers_batch``, the default), without that, reranking 8 samples, and decoding with
+    ``transformers``' ``generate`` instead of the model's cached loop (the baseline); 64 games of
     regular every:4 on procedural houses, 32 in lockstep, the follower navigating."""
     import dataclasses
 
@@ -220,6 +223,7 @@ def _guide_answers() -> dict:
             "seq2seq": lambda: Seq2SeqPolicy(d),
             "seq2seq_ungathered": lambda: _Ungathered(Seq2SeqPolicy(d)),
             "seq2seq_rerank8": lambda: Seq2SeqPolicy(d + ",rerank=8"),
+            "seq2seq_hf_generate": lambda: Seq2SeqPolicy(d),
         }
         for label, make in guides.items():
             lineup = make_lineup("follower", "template", make())
@@ -227,11 +231,29 @@ def _guide_answers() -> dict:
                 lambda: raw_env(games=gs, mode="regular", max_steps=20), lineup, batch_size=32
             )
             t = time.perf_counter()
-            recs = runner.run(eps if label != "seq2seq_rerank8" else eps[:32])
+            with _hf_generate(label == "seq2seq_hf_generate"):
+                recs = runner.run(eps if label != "seq2seq_rerank8" else eps[:32])
             answers = sum(1 for r in recs for u in r.transcript if u.speaker == "guide")
             out[f"guide_{label}_answers_per_s"] = round(answers / (time.perf_counter() - t), 1)
         print({k: v for k, v in out.items()}, flush=True)
     return out
+
+
+@contextlib.contextmanager
+def _hf_generate(on: bool):
+    """While inside (``on``), the seq2seq models decode with ``transformers``' ``generate`` instead of
+    their own cached loop: the baseline of the guide's answer rate, side by side in one run."""
+    from agents.seq2seq.model import Seq2SeqModel
+
+    if not on:
+        yield
+        return
+    plain = Seq2SeqModel.generate
+    Seq2SeqModel.generate = functools.partialmethod(plain, _hf=True)
+    try:
+        yield
+    finally:
+        Seq2SeqModel.generate = plain
 
 
 class _Ungathered:

@@ -27,7 +27,9 @@ the scripted answers is 0.885 with the matched sources and 1.234 with shuffled o
 
 Decoding (:meth:`Seq2SeqModel.generate`) is batched: greedy, beam, or sampling with temperature and
 top-p from one ``torch.Generator`` per row, so a row's sample depends on its own seed only, never on
-the batch it is decoded in.
+the batch it is decoded in. Greedy and sampling run the model's own key-value-cached loop
+(:func:`agents.seq2seq.decoding.cached_decode`: the same tokens as ``generate``, 1.4-1.6x the answers a
+second in game-play, ``make bench``); beam search runs ``transformers``' ``generate``.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.seq2seq.decoding import _generators, _in_sub_vocabulary, _SeededSampler
+from agents.seq2seq.decoding import _generators, _in_sub_vocabulary, _SeededSampler, cached_decode
 from scenarios.errors import ScenarioError, one_line
 
 __all__ = [
@@ -343,6 +345,32 @@ class Seq2SeqModel(nn.Module):
             )
         return Seq2SeqOutput(logits=logits, loss=loss)
 
+    @torch.no_grad()
+    def mean_logprobs(
+        self, sources: Sequence[str], features: Sequence[Any] | None, texts: Sequence[str], batch: int = 64
+    ) -> torch.Tensor:
+        """(N,) the mean log-probability of each text's tokens (and its ``[SEP]``) given its source,
+        teacher-forced over the output vocabulary (tokens outside it are skipped): how likely the model
+        is to say that, per token, so that long and short answers compare."""
+        was_training = self.training
+        self.eval()
+        remap = torch.full((len(self.output_mask),), -100, dtype=torch.long)
+        remap[self.output_ids] = torch.arange(len(self.output_ids))
+        out = []
+        for i in range(0, len(texts), batch):
+            sl = slice(i, i + batch)
+            targets = self.encode_targets(texts[sl])  # (B, U + 1)
+            logits = self(
+                self.encode_sources(sources[sl], features[sl] if features else None), targets
+            ).logits
+            labels = targets[:, 1:]
+            sub = torch.where(labels >= 0, remap[labels.clamp(min=0)], -100)  # (B, U)
+            logp = torch.log_softmax(logits, dim=-1).gather(2, sub.clamp(min=0)[..., None]).squeeze(-1)
+            keep = (sub >= 0).to(logp.dtype)
+            out.append((logp * keep).sum(1) / keep.sum(1).clamp(min=1.0))
+        self.train(was_training)
+        return torch.cat(out) if out else torch.zeros(0)
+
     # ------------------------------------------------------------------ decoding
     @torch.no_grad()
     def generate(
@@ -358,6 +386,7 @@ class Seq2SeqModel(nn.Module):
         min_new_tokens: int = 1,
         return_ids: bool = False,
         repeat: int = 1,
+        _hf: bool = False,
     ) -> list[str] | tuple[list[str], list[torch.Tensor]]:
         """Decode one utterance per source, batched (``repeat`` > 1: that many per source, rows
         ``i * repeat + j``, the sources encoded once; what reranking samples).
@@ -368,8 +397,6 @@ class Seq2SeqModel(nn.Module):
         ``min_new_tokens`` (and one) tokens are generated, never a special token but ``[SEP]``.
         With ``return_ids``, also each row's generated token ids (``w1 .. wn [SEP]``).
         """
-        from transformers import GenerationConfig, LogitsProcessorList
-
         if method not in ("greedy", "beam", "sample"):
             raise ValueError(f"generate: method must be greedy, beam or sample, not {method!r}")
         if not len(sources):
@@ -383,14 +410,63 @@ class Seq2SeqModel(nn.Module):
             batch = {k: v.repeat_interleave(repeat, 0) for k, v in batch.items()}
             enc.last_hidden_state = enc.last_hidden_state.repeat_interleave(repeat, 0)
             mask = mask.repeat_interleave(repeat, 0)
-        # Decode in the index space of the output vocabulary (plus [CLS] and [PAD]): the logits, the
-        # masks and the argmax of every step are K wide instead of the tokenizer's 30k, and a row's
-        # answer is the same (the other tokens could never be generated).
+        max_new = int(max_new_tokens or self.config.max_target_len)
+        sampler = None
+        if method == "sample":
+            sampler = _SeededSampler(
+                _generators(seed, len(mask)), temperature, top_p, torch.arange(len(self.output_ids))
+            )
+        if method == "beam" or _hf:
+            out = self._hf_generate(batch, enc, mask, method, num_beams, max_new, min_new_tokens, sampler)
+        else:
+            context = (
+                self.context_proj(batch["features"].flatten(1)) if self.context_proj is not None else None
+            )
+            out = cached_decode(
+                self.bart,
+                enc.last_hidden_state,
+                mask,
+                context,
+                self.output_ids,
+                tok.cls_token_id,
+                tok.sep_token_id,
+                tok.pad_token_id,
+                max_new,
+                max(1, int(min_new_tokens)),
+                sampler,
+            )  # (B * repeat, 1 + U) token ids
+        self.train(was_training)
+        texts = [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
+        if not return_ids:
+            return texts
+        ids = []
+        for row in out[:, 1:]:  # after the decoder start token: w1 .. wn [SEP] (then padding)
+            end = (row == tok.sep_token_id).nonzero()
+            ids.append((row[: int(end[0]) + 1] if len(end) else row).clone())
+        return texts, ids
+
+    def _hf_generate(
+        self,
+        batch: dict[str, torch.Tensor],
+        enc: Any,
+        mask: torch.Tensor,
+        method: str,
+        num_beams: int,
+        max_new_tokens: int,
+        min_new_tokens: int,
+        sampler: _SeededSampler | None,
+    ) -> torch.Tensor:
+        """``bart.generate`` (beam search; greedy and sampling for the tests that compare it with
+        :func:`~agents.seq2seq.decoding.cached_decode`) in the output vocabulary's index space: the
+        logits, masks and argmax of every step are K wide instead of the tokenizer's 30k, and a row's
+        answer is the same (the other tokens could never be generated). (B, 1 + U) token ids."""
+        from transformers import GenerationConfig, LogitsProcessorList
+
+        tok = self.tokenizer
         sub = torch.unique(torch.cat([self.output_ids, torch.tensor([tok.cls_token_id, tok.pad_token_id])]))
         pos = {int(t): k for k, t in enumerate(sub.tolist())}
-        out_pos = torch.tensor([pos[int(t)] for t in self.output_ids])  # (K,) the output tokens in sub
         gen = GenerationConfig(
-            max_new_tokens=int(max_new_tokens or self.config.max_target_len),
+            max_new_tokens=max_new_tokens,
             min_new_tokens=max(1, int(min_new_tokens)),
             num_beams=num_beams if method == "beam" else 1,
             do_sample=False,
@@ -401,22 +477,14 @@ class Seq2SeqModel(nn.Module):
             suppress_tokens=[pos[tok.cls_token_id], pos[tok.pad_token_id]],
         )
         processors = LogitsProcessorList()
-        if method == "sample":
-            processors.append(_SeededSampler(_generators(seed, len(mask)), temperature, top_p, out_pos))
+        if sampler is not None:  # its indices are into the output vocabulary: positions in sub
+            sampler.ids = torch.tensor([pos[int(t)] for t in self.output_ids])
+            processors.append(sampler)
         with self.decoder_context(batch), _in_sub_vocabulary(self.bart, sub):
             out = self.bart.generate(
                 encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
-            )  # (B * repeat, U) indices into sub
-        out = sub[out]  # token ids
-        self.train(was_training)
-        texts = [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
-        if not return_ids:
-            return texts
-        ids = []
-        for row in out[:, 1:]:  # after the decoder start token: w1 .. wn [SEP] (then padding)
-            end = (row == tok.sep_token_id).nonzero()
-            ids.append((row[: int(end[0]) + 1] if len(end) else row).clone())
-        return texts, ids
+            )  # (B, 1 + U) indices into sub
+        return sub[out]
 
     # ------------------------------------------------------------------ checkpoints
     def save_pretrained(self, folder: str | Path, extra: dict | None = None) -> None:

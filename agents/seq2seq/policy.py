@@ -9,7 +9,12 @@ does not depend on the other episodes in the batch.
 Pragmatic reranking (``rerank=K``, guide only): besides the decoded answer, K answers are sampled (all
 games and candidates in one batched ``generate``), and the one under which the listener
 (:data:`agents.seq2seq.listener.LISTENERS`, ``listener=follower``) gets furthest along the look-ahead is
-said; ties keep the decoded answer.
+said; ties keep the decoded answer. ``pool=human+scripted`` samples K answers in each style named
+(the same model, another style word), and ``prior=W`` adds W times each candidate's mean token
+log-probability under the policy's own ``style`` to its listener score (``prior_norm=z``: standardised
+over the answer's candidates): Fried et al.'s mix of the
+speaker's and the listener's score, which keeps answers that both carry the route and sound like the
+style imitated.
 """
 
 from __future__ import annotations
@@ -51,6 +56,13 @@ class Seq2SeqPolicy:
         rerank: guide only: sample this many more candidates and say the one the listener follows best
             (0: off).
         listener: the listener that scores candidates (:data:`agents.seq2seq.listener.LISTENERS`).
+        pool: the styles reranking samples from, joined by ``+`` (default: ``style``); ``rerank``
+            candidates each.
+        prior: the weight of a candidate's mean token log-probability under ``style`` in its score
+            (0: the listener alone).
+        prior_norm: ``raw`` (the log-probability as it is) or ``z`` (standardised over the answer's
+            candidates, so that one weight means the same for models whose log-probabilities differ in
+            scale).
     """
 
     #: One ``generate`` costs about the same for one game as for many: BatchRunner gathers the games.
@@ -70,6 +82,9 @@ class Seq2SeqPolicy:
         threads: int | str = 0,
         rerank: int | str = 0,
         listener: str = "follower",
+        pool: str = "",
+        prior: float | str = 0.0,
+        prior_norm: str = "raw",
         **_: Any,
     ):
         if not checkpoint:
@@ -84,20 +99,24 @@ class Seq2SeqPolicy:
         min_tokens = opts.pop("min_tokens", min_tokens)
         rerank = opts.pop("rerank", rerank)
         listener = opts.pop("listener", listener)
+        pool = opts.pop("pool", pool) or style
+        prior = opts.pop("prior", prior)
+        prior_norm = opts.pop("prior_norm", prior_norm)
         if opts:
             raise ValueError(
-                f"seq2seq: unknown option(s) {sorted(opts)}; valid: method, temperature, top_p, num_beams, seed_offset, style, min_tokens, rerank, listener"
+                f"seq2seq: unknown option(s) {sorted(opts)}; valid: method, temperature, top_p, num_beams, seed_offset, style, min_tokens, rerank, listener, pool, prior, prior_norm"
             )
         if listener not in LISTENERS:
             raise ValueError(f"seq2seq: listener must be one of {sorted(LISTENERS)}, not {listener!r}")
-        try:
-            rerank = int(rerank)
-        except ValueError:
-            raise ValueError(f"seq2seq: rerank must be a whole number, not {rerank!r}") from None
-        if rerank < 0:
-            raise ValueError(f"seq2seq: rerank must be >= 0, not {rerank}")
+        rerank = _at_least_0("rerank", rerank, int)
         if style not in STYLES:
             raise ValueError(f"seq2seq: style must be one of {STYLES}, not {style!r}")
+        pools = tuple(pool.split("+"))
+        if any(p not in STYLES for p in pools) or len(set(pools)) != len(pools):
+            raise ValueError(f"seq2seq: pool must be styles of {STYLES} joined by +, not {pool!r}")
+        prior = _at_least_0("prior", prior, float)
+        if prior_norm not in ("raw", "z"):
+            raise ValueError(f"seq2seq: prior_norm must be raw or z, not {prior_norm!r}")
         if int(threads) > 0:
             torch.set_num_threads(int(threads))
         self.model = Seq2SeqModel.from_pretrained(resolve_checkpoint(checkpoint, "seq2seq"))
@@ -112,7 +131,10 @@ class Seq2SeqPolicy:
         self.min_tokens = int(min_tokens)
         if rerank and self.role != GUIDE:
             raise ValueError("seq2seq: rerank is a guide option (the checkpoint is a questioner)")
-        self.rerank, self.listener = rerank, LISTENERS[listener]
+        if (prior or pools != (style,)) and not rerank:
+            raise ValueError("seq2seq: pool and prior choose among reranked candidates: set rerank=K too")
+        self.rerank, self.listener, self.pool, self.prior = rerank, LISTENERS[listener], pools, prior
+        self.prior_norm = prior_norm
         self._seeds: dict[int, int] = {}
         self._count: dict[int, int] = {}
         self._steps = StepsSinceAnswer()
@@ -132,10 +154,7 @@ class Seq2SeqPolicy:
         """The model's source texts (and the guide's step features) for these observations."""
         if self.role == GUIDE:
             # the guide reads the env's look-ahead JSON; the step features come from the same JSON
-            sources = [
-                guide_input(o["target"], o["dialog"], o["question"], o["path"], self.style)
-                for o in observations
-            ]
+            sources = self._sources(observations, self.style)
             feats = [step_features(o["path"], self.model.config.lookahead) for o in observations]
             return sources, feats
         sources = [
@@ -188,24 +207,44 @@ class Seq2SeqPolicy:
         seeds: list[int],
         decoded: list[str],
     ) -> list[str]:
-        """Per observation, the best of its decoded answer and ``rerank`` samples under the listener."""
-        K = self.rerank
-        samples = self.model.generate(
-            sources,
-            feats,
-            repeat=K,
-            method="sample",
-            temperature=self.temperature,
-            top_p=self.top_p,
-            seed=[_mix(seeds[i], 1 + j, K) for i in range(len(sources)) for j in range(K)],
-            min_new_tokens=self.min_tokens,
-        )
-        out = []
-        for i, obs in enumerate(observations):
-            candidates = [decoded[i]] + samples[i * K : (i + 1) * K]
-            scores = [self.listener(obs["path"], c) for c in candidates]
-            out.append(candidates[scores.index(max(scores))])
-        return out
+        """Per observation, the best of its decoded answer and ``rerank`` samples per pool style under
+        the listener (plus ``prior`` times the mean token log-probability under ``style``)."""
+        K, n = self.rerank, len(sources)
+        candidates: list[list[str]] = [[d] for d in decoded]
+        for j, style in enumerate(self.pool):
+            srcs = sources if style == self.style else self._sources(observations, style)
+            samples = self.model.generate(
+                srcs,
+                feats,
+                repeat=K,
+                method="sample",
+                temperature=self.temperature,
+                top_p=self.top_p,
+                seed=[_mix(seeds[i], 1 + j * K + r, K) for i in range(n) for r in range(K)],
+                min_new_tokens=self.min_tokens,
+            )
+            for i in range(n):
+                candidates[i] += samples[i * K : (i + 1) * K]
+        scores = [[self.listener(o["path"], c) for c in cs] for o, cs in zip(observations, candidates)]
+        if self.prior:
+            flat = [c for cs in candidates for c in cs]
+            rows = [i for i, cs in enumerate(candidates) for _ in cs]
+            logp = self.model.mean_logprobs(
+                [sources[i] for i in rows], [feats[i] for i in rows] if feats is not None else None, flat
+            )
+            k = 0
+            for row in scores:
+                lp = logp[k : k + len(row)]
+                k += len(row)
+                if self.prior_norm == "z":  # in standard deviations of this answer's candidates
+                    lp = (lp - lp.mean()) / lp.std(correction=0).clamp(min=1e-3)
+                for c in range(len(row)):
+                    row[c] += self.prior * float(lp[c])
+        return [cs[sc.index(max(sc))] for cs, sc in zip(candidates, scores)]
+
+    def _sources(self, observations: Sequence[Mapping[str, Any]], style: str) -> list[str]:
+        """The guide's source texts for these observations in another style."""
+        return [guide_input(o["target"], o["dialog"], o["question"], o["path"], style) for o in observations]
 
 
 def parse_spec(spec: str) -> tuple[str, dict[str, str]]:
@@ -220,6 +259,18 @@ def parse_spec(spec: str) -> tuple[str, dict[str, str]]:
             raise ValueError(f"seq2seq: option {item!r} in {spec!r} is not KEY=VALUE")
         opts[k.strip()] = v.strip()
     return head, opts
+
+
+def _at_least_0(name: str, value: Any, kind: type) -> Any:
+    """``value`` as an ``int`` or ``float`` that is >= 0, or a one-line error naming the option."""
+    try:
+        out = kind(value)
+    except ValueError:
+        what = "a whole number" if kind is int else "a number"
+        raise ValueError(f"seq2seq: {name} must be {what}, not {value!r}") from None
+    if out < 0:
+        raise ValueError(f"seq2seq: {name} must be >= 0, not {out}")
+    return out
 
 
 def _mix(seed: int, offset: int, k: int) -> int:

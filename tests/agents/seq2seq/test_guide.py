@@ -11,7 +11,7 @@ import pytest
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
 
-from agents.seq2seq.data import instruction_prefix  # noqa: E402
+from agents.seq2seq.data import instruction_prefix, step_features  # noqa: E402
 from agents.seq2seq.listener import follower_score, path_moves  # noqa: E402
 from scenarios.errors import ScenarioError  # noqa: E402
 
@@ -328,3 +328,47 @@ def test_generate_returns_the_ids_it_sampled(guide_dir):
         assert " ".join(tok.decode(row.tolist(), skip_special_tokens=True).split()) == t
     lp = utterance_logps(m, [Said(s, f, r, 0.0) for s, f, r in zip(srcs, feats, ids)])
     assert lp.shape == (4,) and bool((lp < 0).all())
+
+
+def test_reranking_pools_styles_and_weighs_the_speaker(guide_dir):
+    from gameplay.policy import resolve
+
+    ckpt, examples = guide_dir
+    obs = [dict(e.observation, path=json.dumps(e.observation["path"])) for e in examples[:6]]
+    ranked = resolve("guide", f"seq2seq:{ckpt},rerank=3")
+    pooled = resolve("guide", f"seq2seq:{ckpt},rerank=3,pool=human+scripted")
+    speaker = resolve("guide", f"seq2seq:{ckpt},rerank=3,pool=human+scripted,prior=100")
+    standard = resolve("guide", f"seq2seq:{ckpt},rerank=3,pool=human+scripted,prior=1,prior_norm=z")
+    for p in (ranked, pooled, speaker, standard):
+        p.reset(list(range(len(obs))))
+    a, b, c, z = ranked.act(obs), pooled.act(obs), speaker.act(obs), standard.act(obs)
+    # the pooled candidates hold the single-style ones: the listener never does worse
+    assert all(follower_score(o["path"], y) >= follower_score(o["path"], x) for o, x, y in zip(obs, a, b))
+    # with a heavy prior the answer is the likeliest candidate under the guide's style
+    m = pooled.model
+    src = pooled._sources(obs, "human")
+    feats = [step_features(o["path"], m.config.lookahead) for o in obs]
+    assert (m.mean_logprobs(src, feats, c) >= m.mean_logprobs(src, feats, b) - 1e-6).all()
+    # any weight of either kind trades listener score for likelihood, never the other way
+    assert (m.mean_logprobs(src, feats, z) >= m.mean_logprobs(src, feats, b) - 1e-6).all()
+    for bad, msg in (
+        ("pool=human+x", "pool"),
+        ("prior=-1", ">= 0"),
+        ("prior=1", "rerank"),
+        ("rerank=2,prior_norm=q", "prior_norm"),
+    ):
+        with pytest.raises(ValueError, match=msg):
+            resolve("guide", f"seq2seq:{ckpt},{bad}")
+
+
+def test_mean_logprobs_rank_the_models_own_answer_first(guide_dir):
+    from agents.seq2seq.model import Seq2SeqModel
+
+    ckpt, examples = guide_dir
+    m = Seq2SeqModel.from_pretrained(ckpt)
+    src, feats = [e.source for e in examples[:4]], [e.features for e in examples[:4]]
+    greedy = m.generate(src, feats)  # each token the likeliest after its prefix
+    backwards = [" ".join(g.split()[::-1]) for g in greedy]
+    own, other = m.mean_logprobs(src, feats, greedy), m.mean_logprobs(src, feats, backwards)
+    assert own.shape == (4,) and (own <= 0).all()
+    assert (own > other).all()

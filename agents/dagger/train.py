@@ -120,6 +120,12 @@ adapts the navigator to that guide)"
     lr_final: float = 1.0
     "learning rate at the end of the run, as a fraction of lr: it decays linearly with the run's progress \
 (the larger of rounds done / rounds and minutes spent / time_limit_min); 1 = constant"
+    encoder_lr: float = 1.0
+    "learning rate of the encoder (the BERT and the visual projection: what `gameplay train pretrain` \
+learns) as a fraction of lr, so that fine-tuning does not erase pre-training (issue #30)"
+    encoder_freeze_rounds: int = 0
+    "first rounds in which the encoder does not learn at all (its learning rate 0; the heads and the \
+decoder learn to read it first)"
     weight_decay: float = 0.01
     "AdamW weight decay"
     grad_clip: float = 5.0
@@ -150,6 +156,24 @@ REPLAY_FILE = "replay.pkl"
 def lr_at(progress: float, cfg: DaggerConfig) -> float:
     """The learning rate at ``progress`` in [0, 1] of the run: linear from ``lr`` to ``lr * lr_final``."""
     return cfg.lr * (1.0 - min(1.0, max(0.0, progress)) * (1.0 - cfg.lr_final))
+
+
+def encoder_lr_scale(rnd: int, cfg: DaggerConfig) -> float:
+    """The encoder's learning rate in round ``rnd`` as a fraction of the others': 0 while frozen, then
+    ``encoder_lr``."""
+    return 0.0 if rnd < cfg.encoder_freeze_rounds else cfg.encoder_lr
+
+
+def param_groups(model: VisitronNavigator, cfg: DaggerConfig) -> list[dict[str, Any]]:
+    """AdamW's parameter groups: everything else first, then (when ``encoder_lr`` or
+    ``encoder_freeze_rounds`` set it apart) the encoder, ``bert`` and ``vis_proj``."""
+    if cfg.encoder_lr == 1.0 and cfg.encoder_freeze_rounds == 0:
+        return [{"params": list(model.parameters())}]
+    enc = {id(p) for m in (model.bert, model.vis_proj) for p in m.parameters()}
+    return [
+        {"params": [p for p in model.parameters() if id(p) not in enc]},
+        {"params": [p for p in model.parameters() if id(p) in enc]},
+    ]
 
 
 def beta_at(rnd: int, cfg: DaggerConfig) -> float:
@@ -242,6 +266,11 @@ def _check(cfg: DaggerConfig) -> None:
         raise ScenarioError("config: real_share and beta_start must be in [0, 1]")
     if not 0.0 <= cfg.blind_share <= 1.0:
         raise ScenarioError(f"config: blind_share must be in [0, 1], not {cfg.blind_share}")
+    if not (0.0 <= cfg.encoder_lr and math.isfinite(cfg.encoder_lr)) or cfg.encoder_freeze_rounds < 0:
+        raise ScenarioError(
+            f"config: encoder_lr must be >= 0 and encoder_freeze_rounds >= 0, not {cfg.encoder_lr} and "
+            f"{cfg.encoder_freeze_rounds}"
+        )
     if not (cfg.stop_weight > 0 and math.isfinite(cfg.stop_weight)):
         raise ScenarioError(f"config: stop_weight must be a positive number, not {cfg.stop_weight}")
 
@@ -490,7 +519,7 @@ def _start(cfg: DaggerConfig, out: Path) -> _Run:
     _check(cfg)
     resume = open_run(out, cfg, _RESUMABLE)
     model, tok, trainer = _build_model(cfg, out, resume)
-    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    opt = torch.optim.AdamW(param_groups(model, cfg), lr=cfg.lr, weight_decay=cfg.weight_decay)
     if resume:
         opt.load_state_dict(trainer["optimizer"])
     replay = Replay(cfg.replay_pieces)
@@ -545,8 +574,9 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
         t0 = time.time()
         run.replay.extend(_collect(runners, games, dagger, cfg, rnd))  # 1. collect, 2. aggregate
         t1 = time.time()
-        for group in run.opt.param_groups:
-            group["lr"] = lr_at(run.progress(rnd), cfg)
+        lr = lr_at(run.progress(rnd), cfg)
+        for group, scale in zip(run.opt.param_groups, (1.0, encoder_lr_scale(rnd, cfg))):
+            group["lr"] = lr * scale
         loss = _update(run.model, run.opt, run.replay, run.tok, cfg, rnd, bf16)  # 3. train
         run.timing["collect"] += t1 - t0
         run.timing["train"] += time.time() - t1

@@ -251,6 +251,26 @@ def test_lr_decays_linearly_with_the_run_progress():
     assert dagger.lr_at(0.7, dagger.DaggerConfig(lr=0.3)) == 0.3  # lr_final 1: constant
 
 
+def test_encoder_learns_at_its_own_rate_after_its_frozen_rounds(tok):
+    cfg = dagger.DaggerConfig(encoder_lr=0.1, encoder_freeze_rounds=2)
+    assert [dagger.encoder_lr_scale(r, cfg) for r in range(4)] == [0.0, 0.0, 0.1, 0.1]
+    model = _model(tok)
+    assert len(dagger.param_groups(model, dagger.DaggerConfig())) == 1  # the default: one group
+    rest, enc = dagger.param_groups(model, cfg)
+    names = {id(p): n for n, p in model.named_parameters()}
+    assert {names[id(p)].split(".")[0] for p in enc["params"]} == {"bert", "vis_proj"}
+    assert len(rest["params"]) + len(enc["params"]) == len(list(model.parameters()))
+    # a step with the encoder's learning rate at 0 moves the heads and leaves the encoder as it was
+    opt = torch.optim.AdamW(dagger.param_groups(model, cfg), lr=0.01, weight_decay=0.01)
+    for group, scale in zip(opt.param_groups, (1.0, dagger.encoder_lr_scale(0, cfg))):
+        group["lr"] = 0.01 * scale
+    before = {n: p.detach().clone() for n, p in model.named_parameters()}
+    sum(p.sum() for p in model.parameters()).backward()
+    opt.step()
+    moved = {n.split(".")[0] for n, p in model.named_parameters() if not torch.equal(p, before[n])}
+    assert moved and not moved & {"bert", "vis_proj"}
+
+
 def test_beta_decays_linearly_to_zero():
     cfg = dagger.DaggerConfig(beta_start=1.0, beta_rounds=4)
     assert [dagger.beta_at(r, cfg) for r in range(6)] == [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]
@@ -304,6 +324,8 @@ def test_seed_table_averages_seeds_per_episode_and_pairs_with_the_follower(tmp_p
         ("bf16=fast", "bf16"),
         ("stop_weight=0", "stop_weight"),
         ("stop_weight=nan", "stop_weight"),
+        ("encoder_lr=-1", "encoder_lr"),
+        ("encoder_freeze_rounds=-1", "encoder_freeze_rounds"),
     ],
 )
 def test_train_command_bad_input_is_one_line_with_status_2(tmp_path, capsys, override, culprit):

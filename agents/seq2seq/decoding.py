@@ -106,6 +106,48 @@ def _generators(seed: Any, n: int) -> list[torch.Generator]:
     return out
 
 
+def hf_generate(
+    model: Any,
+    batch: dict[str, torch.Tensor],
+    enc: Any,
+    mask: torch.Tensor,
+    method: str,
+    num_beams: int,
+    max_new_tokens: int,
+    min_new_tokens: int,
+    sampler: _SeededSampler | None,
+) -> torch.Tensor:
+    """A :class:`~agents.seq2seq.model.Seq2SeqModel`'s ``bart.generate`` (beam search; greedy and
+    sampling for the tests that compare it with :func:`cached_decode`) in the output vocabulary's
+    index space: the logits, masks and argmax of every step are K wide instead of the tokenizer's 30k,
+    and a row's answer is the same (the other tokens could never be generated). (B, 1 + U) token ids."""
+    from transformers import GenerationConfig, LogitsProcessorList
+
+    tok = model.tokenizer
+    sub = torch.unique(torch.cat([model.output_ids, torch.tensor([tok.cls_token_id, tok.pad_token_id])]))
+    pos = {int(t): k for k, t in enumerate(sub.tolist())}
+    gen = GenerationConfig(
+        max_new_tokens=max_new_tokens,
+        min_new_tokens=max(1, int(min_new_tokens)),
+        num_beams=num_beams if method == "beam" else 1,
+        do_sample=False,
+        decoder_start_token_id=pos[tok.cls_token_id],
+        bos_token_id=pos[tok.cls_token_id],
+        eos_token_id=pos[tok.sep_token_id],
+        pad_token_id=pos[tok.pad_token_id],
+        suppress_tokens=[pos[tok.cls_token_id], pos[tok.pad_token_id]],
+    )
+    processors = LogitsProcessorList()
+    if sampler is not None:  # its indices are into the output vocabulary: positions in sub
+        sampler.ids = torch.tensor([pos[int(t)] for t in model.output_ids])
+        processors.append(sampler)
+    with model.decoder_context(batch), _in_sub_vocabulary(model.bart, sub):
+        out = model.bart.generate(
+            encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
+        )  # (B, 1 + U) indices into sub
+    return sub[out]
+
+
 # ----------------------------------------------------------------------------- the decoding loop
 class _Layer:
     """One BART decoder layer for :func:`cached_decode`: its weights (self-attention's q, k and v

@@ -46,7 +46,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.seq2seq.decoding import _generators, _in_sub_vocabulary, _SeededSampler, cached_decode
+from agents.seq2seq.decoding import _generators, _SeededSampler, cached_decode, hf_generate
 from scenarios.errors import ScenarioError, one_line
 
 __all__ = [
@@ -417,24 +417,15 @@ class Seq2SeqModel(nn.Module):
                 _generators(seed, len(mask)), temperature, top_p, torch.arange(len(self.output_ids))
             )
         if method == "beam" or _hf:
-            out = self._hf_generate(batch, enc, mask, method, num_beams, max_new, min_new_tokens, sampler)
+            out = hf_generate(self, batch, enc, mask, method, num_beams, max_new, min_new_tokens, sampler)
         else:
-            context = (
-                self.context_proj(batch["features"].flatten(1)) if self.context_proj is not None else None
-            )
-            out = cached_decode(
-                self.bart,
-                enc.last_hidden_state,
-                mask,
-                context,
-                self.output_ids,
-                tok.cls_token_id,
-                tok.sep_token_id,
-                tok.pad_token_id,
-                max_new,
-                max(1, int(min_new_tokens)),
-                sampler,
-            )  # (B * repeat, 1 + U) token ids
+            feats = batch["features"].flatten(1) if self.context_proj is not None else None
+            ctx = self.context_proj(feats) if feats is not None else None  # (B * repeat, D)
+            special = (tok.cls_token_id, tok.sep_token_id, tok.pad_token_id)  # start, end, padding
+            out = cached_decode(  # (B * repeat, 1 + U) token ids
+                self.bart, enc.last_hidden_state, mask, ctx, self.output_ids, *special, max_new,
+                max(1, int(min_new_tokens)), sampler,
+            )  # fmt: skip
         self.train(was_training)
         texts = [" ".join(t.split()) for t in tok.batch_decode(out, skip_special_tokens=True)]
         if not return_ids:
@@ -444,47 +435,6 @@ class Seq2SeqModel(nn.Module):
             end = (row == tok.sep_token_id).nonzero()
             ids.append((row[: int(end[0]) + 1] if len(end) else row).clone())
         return texts, ids
-
-    def _hf_generate(
-        self,
-        batch: dict[str, torch.Tensor],
-        enc: Any,
-        mask: torch.Tensor,
-        method: str,
-        num_beams: int,
-        max_new_tokens: int,
-        min_new_tokens: int,
-        sampler: _SeededSampler | None,
-    ) -> torch.Tensor:
-        """``bart.generate`` (beam search; greedy and sampling for the tests that compare it with
-        :func:`~agents.seq2seq.decoding.cached_decode`) in the output vocabulary's index space: the
-        logits, masks and argmax of every step are K wide instead of the tokenizer's 30k, and a row's
-        answer is the same (the other tokens could never be generated). (B, 1 + U) token ids."""
-        from transformers import GenerationConfig, LogitsProcessorList
-
-        tok = self.tokenizer
-        sub = torch.unique(torch.cat([self.output_ids, torch.tensor([tok.cls_token_id, tok.pad_token_id])]))
-        pos = {int(t): k for k, t in enumerate(sub.tolist())}
-        gen = GenerationConfig(
-            max_new_tokens=max_new_tokens,
-            min_new_tokens=max(1, int(min_new_tokens)),
-            num_beams=num_beams if method == "beam" else 1,
-            do_sample=False,
-            decoder_start_token_id=pos[tok.cls_token_id],
-            bos_token_id=pos[tok.cls_token_id],
-            eos_token_id=pos[tok.sep_token_id],
-            pad_token_id=pos[tok.pad_token_id],
-            suppress_tokens=[pos[tok.cls_token_id], pos[tok.pad_token_id]],
-        )
-        processors = LogitsProcessorList()
-        if sampler is not None:  # its indices are into the output vocabulary: positions in sub
-            sampler.ids = torch.tensor([pos[int(t)] for t in self.output_ids])
-            processors.append(sampler)
-        with self.decoder_context(batch), _in_sub_vocabulary(self.bart, sub):
-            out = self.bart.generate(
-                encoder_outputs=enc, attention_mask=mask, generation_config=gen, logits_processor=processors
-            )  # (B, 1 + U) indices into sub
-        return sub[out]
 
     # ------------------------------------------------------------------ checkpoints
     def save_pretrained(self, folder: str | Path, extra: dict | None = None) -> None:

@@ -153,7 +153,8 @@ def test_reranking_says_the_candidate_the_listener_follows_best(guide_dir):
 
 
 def test_generation_runs_in_the_output_vocabulary_and_repeats_without_reencoding(guide_dir):
-    from agents.seq2seq.model import Seq2SeqModel, _in_sub_vocabulary
+    from agents.seq2seq.decoding import _in_sub_vocabulary
+    from agents.seq2seq.model import Seq2SeqModel
 
     ckpt, examples = guide_dir
     m = Seq2SeqModel.from_pretrained(ckpt).eval()

@@ -154,7 +154,10 @@ def _gameplay_imitation(tok) -> dict:
     games = dagger._load_games(cfg, None)
     model, _, _ = dagger._build_model(cfg, Path("unused"), False)
     nav, lineup = dagger._policies(cfg, model, tok)
-    runners = [dagger._runner(gs, lineup, cfg.batch_envs, mode="general", max_steps=40) for gs in games.train]
+    # (sighted runner, blind runner) per game set, as the trainer builds them; no blind games here
+    runners = [
+        (dagger._runner(gs, lineup, cfg.batch_envs, mode="general", max_steps=40), None) for gs in games.train
+    ]
     replay = Replay(100_000)
     nav.beta = 0.0
     t = time.perf_counter()

@@ -23,6 +23,7 @@ from typing import Any
 
 import torch
 
+from agents.seq2seq.decoding import output_indices
 from agents.seq2seq.model import Seq2SeqModel
 from agents.seq2seq.policy import _FALLBACK, Seq2SeqPolicy
 from agents.text import sanitize
@@ -181,9 +182,6 @@ def utterance_logps(model: Seq2SeqModel, said: Sequence[Said], min_tokens: int =
         targets[i, 1 : 1 + len(u.ids)] = u.ids
     batch = model.encode_sources([u.source for u in said], [u.features for u in said])
     logits = _restrict(model, model(batch, targets).logits, min_tokens)  # (N, U, K)
-    remap = torch.full((len(model.output_mask),), -100, dtype=torch.long)
-    remap[model.output_ids] = torch.arange(len(model.output_ids))
-    labels = targets[:, 1:]
-    sub = torch.where(labels >= 0, remap[labels.clamp(min=0)], -100)  # (N, U) indices into output_ids
+    sub = output_indices(model, targets[:, 1:])  # (N, U) indices into output_ids
     logp = torch.log_softmax(logits, dim=-1).gather(2, sub.clamp(min=0)[..., None]).squeeze(-1)
     return (logp * (sub >= 0)).sum(dim=1)

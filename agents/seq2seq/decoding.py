@@ -51,6 +51,14 @@ def _in_sub_vocabulary(bart: nn.Module, sub: torch.Tensor) -> Iterator[None]:
         bart.lm_head, bart.final_logits_bias, decoder.embed_tokens = head, bias, embed
 
 
+def output_indices(model: Any, labels: torch.Tensor) -> torch.Tensor:
+    """Token ids (-100: ignored) -> their indices into ``model.output_ids`` (the index space of the
+    models' logits), -100 for ignored tokens and for tokens outside the output vocabulary."""
+    remap = torch.full((len(model.output_mask),), -100, dtype=torch.long)
+    remap[model.output_ids] = torch.arange(len(model.output_ids))
+    return torch.where(labels >= 0, remap[labels.clamp(min=0)], -100)
+
+
 class _SeededSampler:
     """A logits processor that samples each row from its own generator (temperature, top-p) over the
     output vocabulary ``ids`` and leaves only the drawn token possible, so that greedy search then

@@ -46,7 +46,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.seq2seq.decoding import _generators, _SeededSampler, cached_decode, hf_generate
+from agents.seq2seq.decoding import _generators, _SeededSampler, cached_decode, hf_generate, output_indices
 from scenarios.errors import ScenarioError, one_line
 
 __all__ = [
@@ -337,9 +337,7 @@ class Seq2SeqModel(nn.Module):
         logits = hidden @ weight.T + self.bart.final_logits_bias[0, ids]  # (B, U, K)
         loss = None
         if labels is not None:
-            remap = torch.full_like(self.output_mask, -100, dtype=torch.long)
-            remap[ids] = torch.arange(len(ids))
-            sub = torch.where(labels >= 0, remap[labels.clamp(min=0)], -100)  # (B, U) indices into ids
+            sub = output_indices(self, labels)  # (B, U) indices into ids
             loss = nn.functional.cross_entropy(
                 logits.reshape(-1, logits.shape[-1]), sub.reshape(-1), ignore_index=-100
             )
@@ -354,8 +352,6 @@ class Seq2SeqModel(nn.Module):
         is to say that, per token, so that long and short answers compare."""
         was_training = self.training
         self.eval()
-        remap = torch.full((len(self.output_mask),), -100, dtype=torch.long)
-        remap[self.output_ids] = torch.arange(len(self.output_ids))
         out = []
         for i in range(0, len(texts), batch):
             sl = slice(i, i + batch)
@@ -363,8 +359,7 @@ class Seq2SeqModel(nn.Module):
             logits = self(
                 self.encode_sources(sources[sl], features[sl] if features else None), targets
             ).logits
-            labels = targets[:, 1:]
-            sub = torch.where(labels >= 0, remap[labels.clamp(min=0)], -100)  # (B, U)
+            sub = output_indices(self, targets[:, 1:])  # (B, U)
             logp = torch.log_softmax(logits, dim=-1).gather(2, sub.clamp(min=0)[..., None]).squeeze(-1)
             keep = (sub >= 0).to(logp.dtype)
             out.append((logp * keep).sum(1) / keep.sum(1).clamp(min=1.0))

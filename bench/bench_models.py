@@ -218,6 +218,7 @@ def _guide_answers() -> dict:
     gs = load_game_set("procedural:8:13")
     model.set_output_vocab([e.target for e in scripted_examples(gs, 8)[0]])
     eps = [(k % len(gs), k) for k in range(64)]
+    prior = ",rerank=8,pool=human+scripted,prior=1,prior_norm=z"  # the speaker prior: 17 candidates scored
     out = {}
     with tempfile.TemporaryDirectory() as d:
         model.save_pretrained(d)
@@ -226,6 +227,8 @@ def _guide_answers() -> dict:
             "seq2seq": lambda: Seq2SeqPolicy(d),
             "seq2seq_ungathered": lambda: _Ungathered(Seq2SeqPolicy(d)),
             "seq2seq_rerank8": lambda: Seq2SeqPolicy(d + ",rerank=8"),
+            "seq2seq_rerank8_prior": lambda: Seq2SeqPolicy(d + prior),
+            "seq2seq_rerank8_prior_copied": lambda: Seq2SeqPolicy(d + prior),
             "seq2seq_hf_generate": lambda: Seq2SeqPolicy(d),
         }
         for label, make in guides.items():
@@ -234,8 +237,8 @@ def _guide_answers() -> dict:
                 lambda: raw_env(games=gs, mode="regular", max_steps=20), lineup, batch_size=32
             )
             t = time.perf_counter()
-            with _hf_generate(label == "seq2seq_hf_generate"):
-                recs = runner.run(eps if label != "seq2seq_rerank8" else eps[:32])
+            with _hf_generate(label == "seq2seq_hf_generate"), _copied_sources(label.endswith("_copied")):
+                recs = runner.run(eps if "rerank8" not in label else eps[:32])
             answers = sum(1 for r in recs for u in r.transcript if u.speaker == "guide")
             out[f"guide_{label}_answers_per_s"] = round(answers / (time.perf_counter() - t), 1)
         print({k: v for k, v in out.items()}, flush=True)
@@ -257,6 +260,29 @@ def _hf_generate(on: bool):
         yield
     finally:
         Seq2SeqModel.generate = plain
+
+
+@contextlib.contextmanager
+def _copied_sources(on: bool):
+    """While inside (``on``), the speaker prior's scoring encodes one copy of the source per candidate
+    (the baseline of encoding each source once, ``mean_logprobs(..., rows=...)``)."""
+    from agents.seq2seq.model import Seq2SeqModel
+
+    if not on:
+        yield
+        return
+    plain = Seq2SeqModel.mean_logprobs
+
+    def copied(self, sources, features, texts, rows=None, batch=64):
+        rows = range(len(texts)) if rows is None else rows
+        feats = [features[r] for r in rows] if features is not None else None
+        return plain(self, [sources[r] for r in rows], feats, texts, batch=batch)
+
+    Seq2SeqModel.mean_logprobs = copied
+    try:
+        yield
+    finally:
+        Seq2SeqModel.mean_logprobs = plain
 
 
 class _Ungathered:

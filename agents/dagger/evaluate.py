@@ -125,24 +125,27 @@ def _per_instance(path: Path) -> dict[int, dict[str, float]]:
 
 
 def ndh_table(groups: dict[str, Sequence[str]], reference: str) -> list[dict[str, Any]]:
-    """Per group of per-instance score files (one per seed): the seed-mean GP/SR/SPL/nDTW with CIs over
-    the instances, and the paired difference of GP to the ``reference`` group, instance by instance."""
+    """Per group of per-instance score files (one per seed): the seed-mean GP/SR/OSR/SPL/nDTW with CIs
+    over the instances, SR / OSR (does it stop where it passes?), and the paired differences of GP and
+    SR to the ``reference`` group, instance by instance (files without OSR give 0 there)."""
     per = {g: [_per_instance(Path(f)) for f in files] for g, files in groups.items()}
 
     def means(g: str, m: str) -> dict[tuple, float]:
         keys = sorted(set.intersection(*(set(d) for d in per[g])))
-        return {(k,): float(np.mean([d[k][m] for d in per[g]])) for k in keys}
+        return {(k,): float(np.mean([d[k].get(m, 0.0) for d in per[g]])) for k in keys}
 
     table = []
     for g in groups:
         row: dict[str, Any] = {"navigator": g, "seeds": len(per[g])}
-        for m in ("gp", "sr", "spl", "ndtw"):
+        for m in ("gp", "sr", "osr", "spl", "ndtw"):
             row[m] = bootstrap_ci(list(means(g, m).values())).to_dict()
+        row["sr_over_osr"] = round(row["sr"]["mean"] / max(row["osr"]["mean"], 1e-9), 3)
         row["per_seed_gp"] = [round(float(np.mean([r["gp"] for r in d.values()])), 2) for d in per[g]]
         if g != reference:
-            row["gp_minus_reference"] = paired_bootstrap(
-                means(g, "gp"), means(reference, "gp"), (g, reference)
-            ).to_dict()
+            for m in ("gp", "sr"):
+                row[f"{m}_minus_reference"] = paired_bootstrap(
+                    means(g, m), means(reference, m), (g, reference)
+                ).to_dict()
         table.append(row)
     return table
 
@@ -198,11 +201,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         groups = dict(g.split("=", 1) for g in args.groups)
         rows = ndh_table({k: v.split(",") for k, v in groups.items()}, args.reference)
         for r in rows:
-            d = r.get("gp_minus_reference")
+            d, e = r.get("gp_minus_reference"), r.get("sr_minus_reference")
             diff = f"; GP - {args.reference}: {_fmt(d, 'diff_')} (p={d['p_value']:.3f})" if d else ""
+            diff += f", SR - {args.reference}: {_fmt(e, 'diff_')}" if e else ""
             print(
                 f"{r['navigator']} ({r['seeds']} seeds {r['per_seed_gp']}): GP {_fmt(r['gp'])}, SR {r['sr']['mean']:.3f},"
-                f" SPL {r['spl']['mean']:.3f}, nDTW {r['ndtw']['mean']:.3f}{diff}"
+                f" OSR {r['osr']['mean']:.3f} (SR/OSR {r['sr_over_osr']:.2f}), SPL {r['spl']['mean']:.3f},"
+                f" nDTW {r['ndtw']['mean']:.3f}{diff}"
             )
         return 0
     table = seed_table(Path(args.dir))

@@ -87,6 +87,12 @@ adapts the navigator to that guide)"
     "asking-schedule mix (general game-play; every:K asks as regular mode does)"
     stop_weight: float = 1.0
     "weight of the STOP labels in the imitation loss, against 1 for every other label (STOP is one label a game among many moves, and the navigator stops short or too late; issue #30)"
+    ndh_share: float = 0.0
+    "share of each round's games that are NDH instances of the training houses, played to the planner \
+path's end and stopped there (fixed dialog, no questions; agents/dagger/routes.py; issue #30)"
+    r2r_share: float = 0.0
+    "share of each round's games that are R2R train instructions of the training houses, followed to \
+the path's end and stopped there (as ndh_share)"
     blind_share: float = 0.0
     "share of each round's training games played with the blind guide (guide_blind: the `filter` localizer finds the navigator from the questioner's description first; docs/localization.md)"
     lookahead: int = 5
@@ -192,6 +198,7 @@ class Games:
     shares: list[float]
     val: Any
     split: HouseSplit | None
+    routes: dict[int, Any] = dataclasses.field(default_factory=dict)  # kind -> RouteGames (routes.py)
 
 
 def _load_games(cfg: DaggerConfig, data_dir: Path | None) -> Games:
@@ -212,10 +219,13 @@ def _load_games(cfg: DaggerConfig, data_dir: Path | None) -> Games:
         raise ScenarioError("config: no training games (procedural_games is empty and real_houses is off)")
     if val is None:
         val = load_game_set(cfg.val_games)
+    from agents.dagger.routes import add_routes
+
+    routes, shares = add_routes(cfg, data_dir, split, sets, shares)
     if split is not None:
         held = set(split.val) | set(split.test)
         assert not held & {g.scan for s in sets for g in s.games}, "a held-out house leaked into training"
-    return Games(sets, shares, val, split)
+    return Games(sets, shares, val, split, routes)
 
 
 def _runner(games: Any, policies: dict[str, Any], batch: int, **rules: Any) -> Any:
@@ -264,6 +274,10 @@ def _check(cfg: DaggerConfig) -> None:
             raise ScenarioError(f"config: {name} must be >= 1, not {getattr(cfg, name)}")
     if not 0.0 <= cfg.real_share <= 1.0 or not 0.0 <= cfg.beta_start <= 1.0:
         raise ScenarioError("config: real_share and beta_start must be in [0, 1]")
+    if not (0.0 <= cfg.ndh_share and 0.0 <= cfg.r2r_share and cfg.ndh_share + cfg.r2r_share < 1.0):
+        raise ScenarioError(
+            f"config: ndh_share and r2r_share must be >= 0 with a sum below 1, not {cfg.ndh_share} and {cfg.r2r_share}"
+        )
     if not 0.0 <= cfg.blind_share <= 1.0:
         raise ScenarioError(f"config: blind_share must be in [0, 1], not {cfg.blind_share}")
     if not (0.0 <= cfg.encoder_lr and math.isfinite(cfg.encoder_lr)) or cfg.encoder_freeze_rounds < 0:
@@ -374,6 +388,7 @@ def _collect(
         seeds = rng.integers(2**31 - 1, size=n)
         episodes = [(int(g), int(s)) for g, s in zip(picks, seeds)]
         is_blind = blind.random(n) < cfg.blind_share if cfg.blind_share > 0 else np.zeros(n, dtype=bool)
+        is_blind &= runners[k][1] is not None  # (described routes have no blind runner)
         for runner, part in zip(runners[k], (~is_blind, is_blind)):
             if part.any():
                 runner.run([e for e, b in zip(episodes, part) if b])
@@ -539,6 +554,8 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     games = _load_games(cfg, data_dir)
     dagger, lineup = _policies(cfg, run.model, run.tok)
     rules = {"mode": "general", "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
+    from agents.dagger.routes import RouteRunner
+
     blind = None
     if cfg.blind_share > 0:  # the same partners, the guide behind the scripted localizer
         from agents.scripted.localizer import BlindGuide
@@ -549,7 +566,14 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
             _runner(gs, lineup, cfg.batch_envs, **rules),
             _runner(gs, blind, cfg.batch_envs, guide_blind=True, **rules) if blind else None,
         )
-        for gs in games.train
+        if k not in games.routes
+        else (
+            RouteRunner(
+                games.routes[k], dagger, cfg.batch_envs, run.model.config.action_space, cfg.max_steps
+            ),
+            None,
+        )
+        for k, gs in enumerate(games.train)
     ]
     validate = _validator(cfg, games, run.model, run.tok)
     if "follower_gp" not in run.trainer:

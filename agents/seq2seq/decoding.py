@@ -94,6 +94,42 @@ class _SeededSampler:
         return k.squeeze(1)
 
 
+@torch.no_grad()
+def mean_logprobs(
+    model: Any,
+    sources: Sequence[str],
+    features: Sequence[Any] | None,
+    texts: Sequence[str],
+    rows: Sequence[int] | None = None,
+    batch: int = 64,
+) -> torch.Tensor:
+    """(N,) the mean log-probability of each text's tokens (and its ``[SEP]``) given its source under ``model``,
+    teacher-forced over the output vocabulary (tokens outside it are skipped): how likely the model
+    is to say that, per token, so that long and short answers compare. ``rows[i]`` is the index of
+    text i's source (each source encoded once: the candidates of a reranked answer share theirs);
+    by default text i has source i."""
+    was_training = model.training
+    model.eval()
+    rows = list(range(len(texts))) if rows is None else [int(r) for r in rows]
+    out = []
+    if texts:
+        src = model.encode_sources(sources, features)
+        enc, mask = model.encode(src)
+    for i in range(0, len(texts), batch):
+        idx = torch.as_tensor(rows[i : i + batch], dtype=torch.long)
+        targets = model.encode_targets(texts[i : i + batch])  # (B, U + 1)
+        chunk = {k: v[idx] for k, v in src.items()}
+        logits = model.decode(
+            type(enc)(last_hidden_state=enc.last_hidden_state[idx]), mask[idx], chunk, targets
+        )
+        sub = output_indices(model, targets[:, 1:])  # (B, U)
+        logp = torch.log_softmax(logits.logits, dim=-1).gather(2, sub.clamp(min=0)[..., None]).squeeze(-1)
+        keep = (sub >= 0).to(logp.dtype)
+        out.append((logp * keep).sum(1) / keep.sum(1).clamp(min=1.0))
+    model.train(was_training)
+    return torch.cat(out) if out else torch.zeros(0)
+
+
 def _generators(seed: Any, n: int) -> list[torch.Generator]:
     if seed is None:
         seed = 0

@@ -46,7 +46,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.seq2seq.decoding import _generators, _SeededSampler, cached_decode, hf_generate, output_indices
+from agents.seq2seq.decoding import (
+    _generators,
+    _SeededSampler,
+    cached_decode,
+    hf_generate,
+    mean_logprobs,
+    output_indices,
+)
 from scenarios.errors import ScenarioError, one_line
 
 __all__ = [
@@ -316,6 +323,16 @@ class Seq2SeqModel(nn.Module):
         (B, U + 1) from :meth:`encode_targets`, and the mean token cross-entropy; without targets, the
         logits of the first decoder step."""
         enc, mask = self.encode(batch)
+        return self.decode(enc, mask, batch, targets)
+
+    def decode(
+        self,
+        enc: Any,
+        mask: torch.Tensor,
+        batch: dict[str, torch.Tensor],
+        targets: torch.Tensor | None = None,
+    ) -> Seq2SeqOutput:
+        """:meth:`forward` after the encoder, on its output ``enc`` and ``mask`` for ``batch``'s rows."""
         if targets is None:
             dec_in = torch.full((mask.shape[0], 1), self.tokenizer.cls_token_id, dtype=torch.long)
             labels = None
@@ -344,27 +361,10 @@ class Seq2SeqModel(nn.Module):
         return Seq2SeqOutput(logits=logits, loss=loss)
 
     @torch.no_grad()
-    def mean_logprobs(
-        self, sources: Sequence[str], features: Sequence[Any] | None, texts: Sequence[str], batch: int = 64
-    ) -> torch.Tensor:
-        """(N,) the mean log-probability of each text's tokens (and its ``[SEP]``) given its source,
-        teacher-forced over the output vocabulary (tokens outside it are skipped): how likely the model
-        is to say that, per token, so that long and short answers compare."""
-        was_training = self.training
-        self.eval()
-        out = []
-        for i in range(0, len(texts), batch):
-            sl = slice(i, i + batch)
-            targets = self.encode_targets(texts[sl])  # (B, U + 1)
-            logits = self(
-                self.encode_sources(sources[sl], features[sl] if features else None), targets
-            ).logits
-            sub = output_indices(self, targets[:, 1:])  # (B, U)
-            logp = torch.log_softmax(logits, dim=-1).gather(2, sub.clamp(min=0)[..., None]).squeeze(-1)
-            keep = (sub >= 0).to(logp.dtype)
-            out.append((logp * keep).sum(1) / keep.sum(1).clamp(min=1.0))
-        self.train(was_training)
-        return torch.cat(out) if out else torch.zeros(0)
+    def mean_logprobs(self, *args: Any, **kwargs: Any) -> torch.Tensor:
+        """(N,) each text's mean token log-probability given its source:
+        :func:`agents.seq2seq.decoding.mean_logprobs` of this model."""
+        return mean_logprobs(self, *args, **kwargs)
 
     # ------------------------------------------------------------------ decoding
     @torch.no_grad()

@@ -229,9 +229,7 @@ class Seq2SeqPolicy:
         if self.prior:
             flat = [c for cs in candidates for c in cs]
             rows = [i for i, cs in enumerate(candidates) for _ in cs]
-            logp = self.model.mean_logprobs(
-                [sources[i] for i in rows], [feats[i] for i in rows] if feats is not None else None, flat
-            )
+            logp = self.model.mean_logprobs(sources, feats, flat, rows=rows)  # each source encoded once
             k = 0
             for row in scores:
                 lp = logp[k : k + len(row)]

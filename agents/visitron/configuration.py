@@ -64,6 +64,10 @@ class VisitronConfig:
     "add a per-candidate 'already visited in this episode' flag (positions dead-reckoned from the navigator's own observations, :class:`VisitMemory`); viewpoint selection only"
     visual_positions: str = "after_text"
     "position ids of the 36 visual tokens: 'after_text' (they follow the text padded to the batch's longest, so their positions move with the padding and with max_text_tokens; the layout of every checkpoint written before this field) or 'fixed' (always the last 36 of BERT's 512 positions, whatever the text: pre-training and the navigator agree by construction, and an encoding does not depend on its batch)"
+    fixed_dialog_end: str = ""
+    "words appended to a fixed dialog as the navigator's last turn (``Q: ...``; in NDH evaluation and the \
+described-route episodes of game-play training) so that the navigator can tell that no answer will come, and stop where the last one's route \
+ends (issue #30); empty = none, the text as it is"
     reset_on_dialog: bool = False
     "in play, restart the decoder from the new encoding's [CLS] state whenever the dialog changes (as it is trained on dialog states: NDH instances, game-play segments); false = keep the LSTM state across answers"
 
@@ -94,4 +98,8 @@ class VisitronConfig:
     def architecture(self) -> dict[str, Any]:
         """The fields that fix the weights' shapes (all but ``init`` and ``max_steps``)."""
         d = dataclasses.asdict(self)
-        return {k: v for k, v in d.items() if k not in ("init", "max_steps", "dropout", "reset_on_dialog")}
+        return {
+            k: v
+            for k, v in d.items()
+            if k not in ("init", "max_steps", "dropout", "reset_on_dialog", "fixed_dialog_end")
+        }

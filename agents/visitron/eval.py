@@ -27,7 +27,7 @@ from scenarios.errors import ScenarioError
 from scenarios.scene import Game, Scene, load_matterport_scene
 from scenarios.sets import GameSet
 
-__all__ = ["instance_games", "load_scenes", "rollout", "evaluate", "main", "default_data_dir"]
+__all__ = ["end_line", "instance_games", "load_scenes", "rollout", "evaluate", "main", "default_data_dir"]
 
 
 def default_data_dir(data: str | None) -> Path:
@@ -37,6 +37,13 @@ def default_data_dir(data: str | None) -> Path:
     if os.environ.get("CVDN_DATA"):
         return Path(os.environ["CVDN_DATA"])
     return Path(__file__).resolve().parents[3] / "shared" / "data"
+
+
+def end_line(text: str) -> str:
+    """``fixed_dialog_end`` as the dialog's last line, a turn of the navigator's (``Q: ...``; the encoder
+    reads it as a turn of its own), ``""`` for none."""
+    text = " ".join(str(text).split())
+    return f"Q: {text}\n" if text else ""
 
 
 def instance_games(instances: Sequence[NDHInstance]) -> list[Game]:
@@ -89,10 +96,11 @@ def rollout(
     max_steps: int = 20,
     batch_size: int = 32,
     features: Any = None,
+    dialog_end: str = "",
 ) -> list[dict]:
     """Play ``policy`` on each instance in the env (:class:`gameplay.play.BatchRunner`, ``batch_size``
-    at a time, each episode seeded with its ``inst_idx`` and given its fixed dialog); leaderboard
-    predictions."""
+    at a time, each episode seeded with its ``inst_idx`` and given its fixed dialog, ``dialog_end``
+    appended as its last line: the navigator's ``fixed_dialog_end``); leaderboard predictions."""
     from agents.visitron.data import dialog_text
     from gameplay.env import raw_env
     from gameplay.play import BatchRunner
@@ -101,7 +109,7 @@ def rollout(
     games = instance_games(instances)
     gs = GameSet(spec="ndh-instances", scenes={g.scan: scenes[g.scan] for g in games}, games=games)
     features = features if features is not None else SemanticFeatures(gs.scenes)
-    dialogs = [dialog_text(i.dialog) for i in instances]
+    dialogs = [dialog_text(i.dialog) + end_line(dialog_end) for i in instances]
 
     def make_env() -> Any:
         return raw_env(
@@ -145,7 +153,8 @@ def evaluate(
 
     insts = list(instances) if instances is not None else read_ndh(ndh_path)
     scenes = load_scenes(data_dir, [i.scan for i in insts], scene_cache)
-    preds = rollout(policy, insts, scenes, action_space, max_steps, batch_size, features)
+    end = getattr(getattr(policy, "cfg", None), "fixed_dialog_end", "")  # (a VISITRON navigator's)
+    preds = rollout(policy, insts, scenes, action_space, max_steps, batch_size, features, end)
     summary, _ = score_predictions(ndh_path, preds, data_dir, path_type)
     return summary, preds
 

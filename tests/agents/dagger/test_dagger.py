@@ -326,6 +326,9 @@ def test_seed_table_averages_seeds_per_episode_and_pairs_with_the_follower(tmp_p
         ("stop_weight=nan", "stop_weight"),
         ("encoder_lr=-1", "encoder_lr"),
         ("encoder_freeze_rounds=-1", "encoder_freeze_rounds"),
+        ("ndh_share=1.5", "ndh_share"),
+        ("r2r_share=-0.1", "r2r_share"),
+        ("ndh_share=0.2", "ndh_share"),  # (no real houses in this config)
     ],
 )
 def test_train_command_bad_input_is_one_line_with_status_2(tmp_path, capsys, override, culprit):

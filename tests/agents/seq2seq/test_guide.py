@@ -373,3 +373,18 @@ def test_mean_logprobs_rank_the_models_own_answer_first(guide_dir):
     own, other = m.mean_logprobs(src, feats, greedy), m.mean_logprobs(src, feats, backwards)
     assert own.shape == (4,) and (own <= 0).all()
     assert (own > other).all()
+
+
+def test_mean_logprobs_of_shared_sources_match_one_source_per_text(guide_dir):
+    """``rows``: the candidates of an answer share its source, encoded once; the same figures as
+    one copy of the source per text."""
+    from agents.seq2seq.model import Seq2SeqModel
+
+    ckpt, examples = guide_dir
+    m = Seq2SeqModel.from_pretrained(ckpt)
+    src, feats = [e.source for e in examples[:3]], [e.features for e in examples[:3]]
+    texts = ["go straight", "turn left into the kitchen", "stop", "go up the stairs", "", "left"]
+    rows = [0, 0, 1, 2, 2, 2]
+    shared = m.mean_logprobs(src, feats, texts, rows=rows, batch=4)
+    copied = m.mean_logprobs([src[r] for r in rows], [feats[r] for r in rows], texts)
+    assert shared.shape == (6,) and torch.allclose(shared, copied, atol=1e-5)

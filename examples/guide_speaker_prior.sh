@@ -54,3 +54,13 @@ $PY -m agents.seq2seq.scorecard spec $TEST --navigator runs/dg-s0 --data "$DATA"
 $GP tournament run runs/eval/test-prior-z.yaml --out runs/eval/test-prior-z --data "$DATA" --threads 1 --no-progress
 $PY -m agents.seq2seq.scorecard bleu $BLEU --data "$DATA" --out runs/eval/test-prior-z-bleu.json
 $PY -m agents.seq2seq.scorecard table runs/eval/test-prior-z --bleu runs/eval/test-prior-z-bleu.json --json runs/eval/test-prior-z-table.json
+# the all-learned lineup with it (general mode; the asking head searched on runs/dg-s0 and the
+# questioner, both retrained from their shipped configs: docs/guide.md, fifth session)
+#   gameplay train questioner --config agents/configs/questioner-tiny.yaml --data "$DATA" --out runs/questioner-s0
+#   gameplay train asker-search --config agents/configs/asker-search-tiny.yaml --navigator runs/dg-s0 --data "$DATA" --out runs/asker-s0
+ALL=""
+for s in 0 1 2; do ALL="$ALL --guide $(mixz $s 1)"; done
+$PY -m agents.seq2seq.scorecard all-learned --navigator runs/dg-s0 --asking learned:runs/asker-s0 \
+  --questioner seq2seq:runs/questioner-s0 $ALL --data "$DATA" --limit 4 --out runs/eval/all-learned-z.yaml
+$GP tournament run runs/eval/all-learned-z.yaml --out runs/eval/all-learned-z --data "$DATA" --threads 1 --no-progress
+$PY -m agents.seq2seq.scorecard table runs/eval/all-learned-z

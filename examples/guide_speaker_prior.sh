@@ -14,6 +14,17 @@ PY=${PY:-.venv/bin/python}
 GP=${GP:-.venv/bin/gameplay}
 export HF_HUB_OFFLINE=1 OMP_NUM_THREADS=1
 mix() { echo "seq2seq:runs/guide-s$1,rerank=$2,pool=human+scripted,prior=$3"; }
+mixz() { echo "seq2seq:runs/guide-s$1,rerank=8,pool=human+scripted,prior=$2,prior_norm=z"; }
+# all_learned NAME GUIDE...: the all-learned lineup (general mode: the game-play navigator, its asking
+# head, the seq2seq questioner) with each guide, beside the all-scripted one, on the first 4 test houses
+all_learned() {
+  local name=$1 all="" g; shift
+  for g in "$@"; do all="$all --guide $g"; done
+  $PY -m agents.seq2seq.scorecard all-learned --navigator runs/dg-s0 --asking learned:runs/asker-s0 \
+    --questioner seq2seq:runs/questioner-s0 $all --data "$DATA" --limit 4 --out "runs/eval/all-learned-$name.yaml"
+  $GP tournament run "runs/eval/all-learned-$name.yaml" --out "runs/eval/all-learned-$name" --data "$DATA" --threads 1 --no-progress
+  $PY -m agents.seq2seq.scorecard table "runs/eval/all-learned-$name"
+}
 # --- validation: the prior's weight and K (guide seed 0, the 66 games of the 4 validation houses)
 VAL="--guide template=template --guide scr-rr4=seq2seq:runs/guide-s0,style=scripted,rerank=4 --guide hum-rr4=seq2seq:runs/guide-s0,rerank=4"
 for w in 0 0.5 1 2 3 4; do VAL="$VAL --guide mix-p$(echo $w | tr -d .)=$(mix 0 4 $w)"; done
@@ -23,7 +34,6 @@ $PY -m agents.seq2seq.scorecard spec $VAL --navigator runs/dg-s0 --data "$DATA" 
 $GP tournament run runs/eval/val-prior.yaml --out runs/eval/val-prior --data "$DATA" --threads 1 --no-progress
 $PY -m agents.seq2seq.scorecard table runs/eval/val-prior --bleu runs/eval/val-prior-bleu.json --json runs/eval/val-prior-table.json
 # --- validation with all 3 guide seeds: the raw weight against standardised ones (prior_norm=z)
-mixz() { echo "seq2seq:runs/guide-s$1,rerank=8,pool=human+scripted,prior=$2,prior_norm=z"; }
 VAL3=""
 for s in 0 1 2; do VAL3="$VAL3 --guide mix8-p3=$(mix $s 8 3) --guide mix8-z1=$(mixz $s 1) --guide mix8-z2=$(mixz $s 2)"; done
 $PY -m agents.seq2seq.scorecard spec $VAL3 --navigator runs/dg-s0 --data "$DATA" --houses val --out runs/eval/val-prior3.yaml
@@ -41,12 +51,7 @@ $GP tournament run runs/eval/test-prior.yaml --out runs/eval/test-prior --data "
 $PY -m agents.seq2seq.scorecard bleu $BLEU --data "$DATA" --out runs/eval/test-prior-bleu.json
 $PY -m agents.seq2seq.scorecard table runs/eval/test-prior --bleu runs/eval/test-prior-bleu.json --json runs/eval/test-prior-table.json
 # the all-learned lineup with it (general mode; the shipped asking head and questioner)
-ALL=""
-for s in 0 1 2; do ALL="$ALL --guide $(mix $s 8 3)"; done
-$PY -m agents.seq2seq.scorecard all-learned --navigator runs/dg-s0 --asking learned:runs/asker-s0 \
-  --questioner seq2seq:runs/questioner-s0 $ALL --data "$DATA" --limit 4 --out runs/eval/all-learned-prior.yaml
-$GP tournament run runs/eval/all-learned-prior.yaml --out runs/eval/all-learned-prior --data "$DATA" --threads 1 --no-progress
-$PY -m agents.seq2seq.scorecard table runs/eval/all-learned-prior
+all_learned prior "$(mix 0 8 3)" "$(mix 1 8 3)" "$(mix 2 8 3)"
 # --- test, once: mix8-z1 (chosen on validation with all 3 seeds)
 TEST="--guide template=template"; BLEU=""
 for s in 0 1 2; do TEST="$TEST --guide mix8-z1=$(mixz $s 1)"; BLEU="$BLEU --guide mix8-z1=$(mixz $s 1)"; done
@@ -58,9 +63,4 @@ $PY -m agents.seq2seq.scorecard table runs/eval/test-prior-z --bleu runs/eval/te
 # questioner, both retrained from their shipped configs: docs/guide.md, fifth session)
 #   gameplay train questioner --config agents/configs/questioner-tiny.yaml --data "$DATA" --out runs/questioner-s0
 #   gameplay train asker-search --config agents/configs/asker-search-tiny.yaml --navigator runs/dg-s0 --data "$DATA" --out runs/asker-s0
-ALL=""
-for s in 0 1 2; do ALL="$ALL --guide $(mixz $s 1)"; done
-$PY -m agents.seq2seq.scorecard all-learned --navigator runs/dg-s0 --asking learned:runs/asker-s0 \
-  --questioner seq2seq:runs/questioner-s0 $ALL --data "$DATA" --limit 4 --out runs/eval/all-learned-z.yaml
-$GP tournament run runs/eval/all-learned-z.yaml --out runs/eval/all-learned-z --data "$DATA" --threads 1 --no-progress
-$PY -m agents.seq2seq.scorecard table runs/eval/all-learned-z
+all_learned z "$(mixz 0 1)" "$(mixz 1 1)" "$(mixz 2 1)"

@@ -10,8 +10,8 @@ These episodes teach it, from data of the training houses only:
 - ``r2r``: the R2R train instructions of the training houses -- the instruction as one answer
   (``A: ...``), the goal within ``radius`` of the path's end.
 
-Each is played in the env like a static NDH evaluation (:func:`agents.visitron.eval.rollout`): general
-mode, no questions, the navigator's ``max_steps`` moves, and the DAgger navigator labels every move
+Each is played in the env like a static NDH evaluation (:class:`agents.visitron.eval.FixedDialogRunner`,
+as :func:`agents.visitron.eval.rollout` plays it): general mode, no questions, the navigator's ``max_steps`` moves, and the DAgger navigator labels every move
 with the oracle's (the next hop to the goal, STOP inside it).
 """
 
@@ -23,14 +23,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gameplay.metrics import MARGIN
 from scenarios.errors import ScenarioError
 from scenarios.scene import Scene
 from scenarios.sets import GameSet
 
-__all__ = ["RouteGames", "route_games", "add_routes", "RouteRunner", "near"]
-
-#: NDH's success radius (metres): the goal of a described route is every viewpoint this close to its end.
-RADIUS = 3.0
+__all__ = ["RouteGames", "route_games", "add_routes", "near"]
 
 
 @dataclass
@@ -41,8 +39,9 @@ class RouteGames:
     dialogs: list[str]
 
 
-def near(scene: Scene, viewpoint: str, radius: float = RADIUS) -> tuple[str, ...]:
-    """The viewpoints within ``radius`` metres (shortest-path distance, strict) of ``viewpoint``."""
+def near(scene: Scene, viewpoint: str, radius: float = MARGIN) -> tuple[str, ...]:
+    """The viewpoints within ``radius`` metres (shortest-path distance, strict: NDH's success margin by
+    default) of ``viewpoint``."""
     g = scene.graph
     d = g.dist[g.idx(viewpoint)]
     return tuple(v for k, v in enumerate(g.ids) if d[k] < radius)
@@ -83,23 +82,25 @@ def _r2r(data_dir: Path, houses: set[str], scenes: dict[str, Scene], end: str) -
 
 
 def route_games(
-    source: str, data_dir: Path, houses: Sequence[str], ndh: str = "ndh/val_seen.json", end: str = ""
+    source: str,
+    data_dir: Path,
+    houses: Sequence[str],
+    ndh: str = "ndh/val_seen.json",
+    end: str = "",
+    scene_cache: dict[str, Scene] | None = None,
 ) -> RouteGames:
     """The described-route games of ``source`` (``ndh`` or ``r2r``) in ``houses`` (training houses),
-    ``end`` (the navigator's ``fixed_dialog_end``) appended to each dialog as the navigator's last turn."""
-    from agents.visitron.eval import end_line
-
-    end = end_line(end)
-    from scenarios.scene import load_matterport_scene
+    ``end`` (the navigator's ``fixed_dialog_end``) appended to each dialog as the navigator's last turn;
+    ``scene_cache`` shares the loaded houses between calls."""
+    from agents.visitron.eval import end_line, load_scenes
 
     data_dir = Path(data_dir)
     allowed = set(houses)
-    scans = sorted(allowed)
-    scenes = {s: load_matterport_scene(data_dir, s, with_games=False) for s in scans}
+    scenes = load_scenes(data_dir, sorted(allowed), scene_cache)
     if source == "ndh":
-        games, dialogs = _ndh(data_dir, ndh, allowed, scenes, end)
+        games, dialogs = _ndh(data_dir, ndh, allowed, scenes, end_line(end))
     elif source == "r2r":
-        games, dialogs = _r2r(data_dir, allowed, scenes, end)
+        games, dialogs = _r2r(data_dir, allowed, scenes, end_line(end))
     else:
         raise ScenarioError(f"config: unknown described-route source {source!r} (ndh or r2r)")
     if not games:
@@ -121,52 +122,11 @@ def add_routes(
         raise ScenarioError(f"config: {wanted[0][0]}_share > 0 needs the real houses (--data, real_houses)")
     rest = 1.0 - sum(x for _, x in wanted)
     shares = [x * rest for x in shares]
-    routes = {}
+    routes, cache = {}, {}  # (both sources share the loaded houses)
     for source, share in wanted:
         routes[len(sets)] = route_games(
-            source, data_dir, split.train, cfg.ndh, getattr(cfg, "fixed_dialog_end", "")
+            source, data_dir, split.train, cfg.ndh, getattr(cfg, "fixed_dialog_end", ""), cache
         )
         sets.append(routes[len(sets)].games)
         shares.append(share)
     return routes, shares
-
-
-class _NoQuestions:
-    """The questioner of a fixed-description episode: the navigator never asks there."""
-
-    def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
-        """Nothing to reset."""
-
-    def act(self, observations: Sequence[Any], infos: Sequence[Any], slots: Sequence[int]) -> list[str]:
-        raise RuntimeError("a described-route episode has a fixed dialog: the navigator may not ask")
-
-
-class RouteRunner:
-    """A :class:`gameplay.play.BatchRunner` of route episodes: each starts with its fixed dialog."""
-
-    def __init__(self, routes: RouteGames, navigator: Any, batch: int, action_space: str, max_steps: int):
-        from gameplay.env import raw_env
-        from gameplay.play import BatchRunner
-        from scenarios.features import SemanticFeatures
-
-        self.routes = routes
-        feats = SemanticFeatures(routes.games.scenes)
-
-        def make_env() -> Any:
-            return raw_env(
-                games=routes.games,
-                features=feats,
-                mode="general",
-                action_space=action_space,
-                max_steps=max_steps,
-            )
-
-        policies = {"navigator": navigator, "questioner": _NoQuestions()}
-        self.runner = BatchRunner(make_env, policies, max(1, min(batch, len(routes.games))))
-
-    def _start(self, env: Any, episode: tuple[int, int]) -> None:
-        env.game.dialog_text = self.routes.dialogs[episode[0]]
-
-    def run(self, episodes: Sequence[tuple[int, int]]) -> list:
-        """Play (game index, seed) episodes; their records."""
-        return self.runner.run(list(episodes), on_start=self._start)

@@ -554,24 +554,20 @@ def train(cfg: DaggerConfig, data_dir: Path | None, out: Path, quiet: bool = Fal
     games = _load_games(cfg, data_dir)
     dagger, lineup = _policies(cfg, run.model, run.tok)
     rules = {"mode": "general", "lookahead": cfg.lookahead, "max_steps": cfg.game_max_steps}
-    from agents.dagger.routes import RouteRunner
+    from agents.visitron.eval import FixedDialogRunner
 
     blind = None
     if cfg.blind_share > 0:  # the same partners, the guide behind the scripted localizer
         from agents.scripted.localizer import BlindGuide
 
         blind = dict(lineup, guide=BlindGuide.behind_filter(lineup["guide"]))
-    runners = [
-        (
+    space = run.model.config.action_space
+    runners = [  # (sighted, blind) per kind; a described-route kind plays its fixed dialogs, no partners
+        (FixedDialogRunner(gs, games.routes[k].dialogs, dagger, cfg.batch_envs, space, cfg.max_steps), None)
+        if k in games.routes
+        else (
             _runner(gs, lineup, cfg.batch_envs, **rules),
             _runner(gs, blind, cfg.batch_envs, guide_blind=True, **rules) if blind else None,
-        )
-        if k not in games.routes
-        else (
-            RouteRunner(
-                games.routes[k], dagger, cfg.batch_envs, run.model.config.action_space, cfg.max_steps
-            ),
-            None,
         )
         for k, gs in enumerate(games.train)
     ]

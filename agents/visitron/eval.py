@@ -27,7 +27,16 @@ from scenarios.errors import ScenarioError
 from scenarios.scene import Game, Scene, load_matterport_scene
 from scenarios.sets import GameSet
 
-__all__ = ["end_line", "instance_games", "load_scenes", "rollout", "evaluate", "main", "default_data_dir"]
+__all__ = [
+    "end_line",
+    "FixedDialogRunner",
+    "instance_games",
+    "load_scenes",
+    "rollout",
+    "evaluate",
+    "main",
+    "default_data_dir",
+]
 
 
 def default_data_dir(data: str | None) -> Path:
@@ -76,16 +85,54 @@ def load_scenes(
 
 
 class _FixedDialog:
-    """The questioner of a static NDH evaluation: the dialog is the instance's, so a question is an error."""
+    """The questioner of a fixed-dialog episode: the dialog is given, so a question is an error."""
 
     def reset(self, seeds: Sequence[int], slots: Sequence[int] | None = None) -> None:
         """Nothing to reset."""
 
     def act(self, observations: Sequence[Any], infos: Sequence[Any], slots: Sequence[int]) -> list[str]:
         raise RuntimeError(
-            "the navigator asked a question; static NDH evaluation has a fixed dialog "
-            "(use a navigator that does not ask)"
+            "the navigator asked a question; a static NDH evaluation or described route has a fixed "
+            "dialog (use a navigator that does not ask)"
         )
+
+
+class FixedDialogRunner:
+    """A :class:`gameplay.play.BatchRunner` of ``navigator`` on ``games`` in general mode with no
+    questions: episode (k, seed) starts with ``dialogs[k]`` as its dialog text (static NDH evaluation;
+    the described-route episodes of game-play training, agents/dagger/routes.py)."""
+
+    def __init__(
+        self,
+        games: GameSet,
+        dialogs: Sequence[str],
+        navigator: Any,
+        batch: int,
+        action_space: str = "viewpoint",
+        max_steps: int = 20,
+        features: Any = None,
+    ):
+        from gameplay.env import raw_env
+        from gameplay.play import BatchRunner
+        from scenarios.features import SemanticFeatures
+
+        self.dialogs = list(dialogs)
+        feats = features if features is not None else SemanticFeatures(games.scenes)
+
+        def make_env() -> Any:
+            return raw_env(
+                games=games, features=feats, mode="general", action_space=action_space, max_steps=max_steps
+            )
+
+        policies = {"navigator": navigator, "questioner": _FixedDialog()}
+        self.runner = BatchRunner(make_env, policies, max(1, min(batch, len(games))))
+
+    def _start(self, env: Any, episode: tuple[int, int]) -> None:
+        env.game.dialog_text = self.dialogs[episode[0]]
+
+    def run(self, episodes: Sequence[tuple[int, int]]) -> list:
+        """Play (game index, seed) episodes; their records, in input order."""
+        return self.runner.run(list(episodes), on_start=self._start)
 
 
 def rollout(
@@ -102,27 +149,12 @@ def rollout(
     at a time, each episode seeded with its ``inst_idx`` and given its fixed dialog, ``dialog_end``
     appended as its last line: the navigator's ``fixed_dialog_end``); leaderboard predictions."""
     from agents.visitron.data import dialog_text
-    from gameplay.env import raw_env
-    from gameplay.play import BatchRunner
-    from scenarios.features import SemanticFeatures
 
     games = instance_games(instances)
     gs = GameSet(spec="ndh-instances", scenes={g.scan: scenes[g.scan] for g in games}, games=games)
-    features = features if features is not None else SemanticFeatures(gs.scenes)
     dialogs = [dialog_text(i.dialog) + end_line(dialog_end) for i in instances]
-
-    def make_env() -> Any:
-        return raw_env(
-            games=gs, features=features, mode="general", action_space=action_space, max_steps=max_steps
-        )
-
-    def fixed_dialog(env: Any, episode: tuple[int, int]) -> None:
-        env.game.dialog_text = dialogs[episode[0]]
-
-    runner = BatchRunner(
-        make_env, {"navigator": policy, "questioner": _FixedDialog()}, max(1, min(batch_size, len(games)))
-    )
-    records = runner.run([(k, i.inst_idx) for k, i in enumerate(instances)], on_start=fixed_dialog)
+    runner = FixedDialogRunner(gs, dialogs, policy, batch_size, action_space, max_steps, features)
+    records = runner.run([(k, i.inst_idx) for k, i in enumerate(instances)])
     preds = []
     for k, rec in enumerate(records):
         g = gs.scenes[games[k].scan].graph

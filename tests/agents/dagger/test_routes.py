@@ -9,9 +9,10 @@ import torch
 
 from agents.dagger.collect import DaggerNavigator
 from agents.dagger.houses import house_split
-from agents.dagger.routes import RouteRunner, near, route_games
+from agents.dagger.routes import near, route_games
 from agents.text import load_tokenizer
 from agents.visitron.data import dialog_text
+from agents.visitron.eval import FixedDialogRunner
 from agents.visitron.model import VisitronConfig, build_model
 from agents.visitron.policy import VisitronNavigatorPolicy
 from gameplay.state import STOP
@@ -49,7 +50,9 @@ def test_route_episodes_end_with_the_oracle_stopping_inside_the_goal(data_dir):
     torch.manual_seed(0)
     model = build_model(VisitronConfig(**TINY, reset_on_dialog=True), tok).eval()
     dagger = DaggerNavigator(VisitronNavigatorPolicy(model=model, tokenizer=tok), beta=1.0)
-    runner = RouteRunner(routes, dagger, batch=4, action_space="viewpoint", max_steps=20)
+    runner = FixedDialogRunner(
+        routes.games, routes.dialogs, dagger, batch=4, action_space="viewpoint", max_steps=20
+    )
     recs = runner.run([(k, k) for k in range(8)])
     trajs = dagger.take()
     assert len(recs) == len(trajs) == 8

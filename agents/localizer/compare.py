@@ -1,8 +1,9 @@
 """Paired differences between localizers in a tournament: a group of lineups (the learned localizer's
 training seeds), averaged per game, against one reference lineup (the filter), over the same games and
 seeds, with 95% paired bootstrap CIs (:func:`gameplay.tournament.stats.paired_bootstrap`) for each
-metric: LE, LE at the last answer, accuracy at 0 and 3 m, DTC, GP, SR. The tournament report pairs GP
-only; this pairs the localization metrics too::
+metric: LE, LE at the last answer, accuracy at 0 and 3 m, DTC, GP, SR, SPL, nDTW, OSR and questions.
+The tournament report pairs GP only; this pairs the localization and path metrics too (any comparison of
+seed groups: pre-training rows, fine-tuned against start navigators)::
 
     python -m agents.localizer.compare runs/loc-learned-cvdn \\
         --lineups blind-learned-s0,blind-learned-s1,blind-learned-s2 --against blind-filter
@@ -23,8 +24,8 @@ from scenarios.errors import ScenarioError
 
 __all__ = ["METRICS", "paired_differences", "main"]
 
-#: The metrics compared (lower LE is better; higher accuracy, GP and SR are).
-METRICS = ("le", "le_last", "loc_acc_0m", "loc_acc_3m", "dtc", "gp", "sr")
+#: The metrics compared (lower LE is better; higher accuracy, GP, SR, SPL, nDTW and OSR are).
+METRICS = ("le", "le_last", "loc_acc_0m", "loc_acc_3m", "dtc", "gp", "sr", "spl", "ndtw", "osr", "questions")
 
 
 def _group_means(rows: list[dict], lineups: Sequence[str], metric: str) -> dict[tuple, float]:

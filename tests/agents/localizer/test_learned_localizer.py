@@ -226,6 +226,9 @@ def test_paired_differences_of_a_tournament(tmp_path, capsys):
     le = got["metrics"]["le"]
     assert le["games"] == 16 and le["diff"] > 0 and le["ci"][0] <= le["diff"] <= le["ci"][1]
     assert le["group"] == pytest.approx(le["against"] + le["diff"])
+    assert {"spl", "ndtw", "osr", "questions"} <= set(got["metrics"])  # path metrics paired too
+    ndtw = got["metrics"]["ndtw"]
+    assert ndtw["group"] == pytest.approx(ndtw["against"] + ndtw["diff"]) and ndtw["games"] == 16
     # a group against a group: each side averaged per game first
     assert compare([str(out), "--lineups", "random", "--against", "filter,learned"]) == 0
     both = json.loads(capsys.readouterr().out)

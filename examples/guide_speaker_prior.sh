@@ -64,3 +64,10 @@ $PY -m agents.seq2seq.scorecard table runs/eval/test-prior-z --bleu runs/eval/te
 #   gameplay train questioner --config agents/configs/questioner-tiny.yaml --data "$DATA" --out runs/questioner-s0
 #   gameplay train asker-search --config agents/configs/asker-search-tiny.yaml --navigator runs/dg-s0 --data "$DATA" --out runs/asker-s0
 all_learned z "$(mixz 0 1)" "$(mixz 1 1)" "$(mixz 2 1)"
+# --- joint fine-tuning with it (the shipped PPO recipe, 20-minute limit, 3 seeds; docs/finetune.md)
+for s in 0 1 2; do
+  $GP train finetune --config agents/configs/finetune-ppo-tiny.yaml --navigator runs/dg-s$s --data "$DATA" \
+    --out runs/ppo-z-s$s --guide "$(mixz $s 1)" --set seed=$s --set time_limit_min=20
+done
+$GP tournament run examples/ppo_speaker_prior.yaml --out runs/eval/ppo-z --data "$DATA" --threads 1 --no-progress
+$PY -m agents.localizer.compare runs/eval/ppo-z --lineups ft-s0,ft-s1,ft-s2 --against start-s0,start-s1,start-s2

@@ -122,7 +122,9 @@ def add_routes(
         raise ScenarioError(f"config: {wanted[0][0]}_share > 0 needs the real houses (--data, real_houses)")
     rest = 1.0 - sum(x for _, x in wanted)
     shares = [x * rest for x in shares]
-    routes, cache = {}, {}  # (both sources share the loaded houses)
+    # both sources share the loaded houses, starting from those the trainer's real game set has loaded
+    cache = {s: scene for gs in sets for s, scene in getattr(gs, "scenes", {}).items()}
+    routes = {}
     for source, share in wanted:
         routes[len(sets)] = route_games(
             source, data_dir, split.train, cfg.ndh, getattr(cfg, "fixed_dialog_end", ""), cache
